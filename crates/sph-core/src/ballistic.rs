@@ -1,0 +1,289 @@
+//! The first physics: free point masses under gravity and loads, bouncing off rigid planes, with fixed
+//! velocity components. Simple enough to check against exact solutions, and reused by every later physics
+//! (gravity and loads act on fluids and shells alike).
+
+use crate::reduce;
+use crate::stage::{Access, EnergyShare, SimError, Stage, StepCtx};
+use crate::world::{BodyId, World};
+use crate::Vec3;
+use rayon::prelude::*;
+
+/// Which particles of a body a stage acts on.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Selection {
+    All,
+    /// Sorted particle indices.
+    Indices(Vec<u32>),
+}
+
+impl Selection {
+    pub fn count(&self, n: usize) -> usize {
+        match self {
+            Selection::All => n,
+            Selection::Indices(v) => v.len(),
+        }
+    }
+}
+
+/// A time ramp multiplying a load: 0 → 1 over `duration`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Ramp {
+    /// Full load from t = 0.
+    Step,
+    /// Linear from 0 at t = 0 to 1 at `duration`.
+    Linear { duration: f64 },
+    /// (1 − cos(π t / duration))/2: no jerk at either end (quasi-static loading).
+    Smooth { duration: f64 },
+}
+
+impl Ramp {
+    pub fn factor(&self, t: f64) -> f64 {
+        match *self {
+            Ramp::Step => 1.0,
+            Ramp::Linear { duration } => (t / duration).clamp(0.0, 1.0),
+            Ramp::Smooth { duration } => {
+                let s = (t / duration).clamp(0.0, 1.0);
+                0.5 * (1.0 - (std::f64::consts::PI * s).cos())
+            }
+        }
+    }
+}
+
+/// Uniform gravity g on the listed bodies. Its external work is Σ m g·(x − x₀), kept exactly.
+#[derive(Debug)]
+pub struct Gravity {
+    pub g: Vec3,
+    pub bodies: Vec<BodyId>,
+    reference: f64,
+}
+
+impl Gravity {
+    pub fn new(g: Vec3, bodies: Vec<BodyId>) -> Self {
+        Self { g, bodies, reference: 0.0 }
+    }
+    fn potential_sum(&self, world: &World) -> f64 {
+        self.bodies
+            .iter()
+            .map(|&b| {
+                let p = &world.bodies[b].particles;
+                reduce::sum(p.len(), |i| p.mass[i] * self.g.dot(&p.position[i]))
+            })
+            .sum()
+    }
+}
+
+impl Stage for Gravity {
+    fn name(&self) -> &str {
+        "gravity"
+    }
+    fn access(&self) -> Access {
+        Access { reads: self.bodies.clone(), writes: self.bodies.clone() }
+    }
+    fn init(&mut self, world: &mut World) -> Result<(), SimError> {
+        self.reference = self.potential_sum(world);
+        Ok(())
+    }
+    fn forces(&mut self, world: &mut World, _ctx: &StepCtx) -> Result<(), SimError> {
+        let g = self.g;
+        for &b in &self.bodies {
+            world.bodies[b].particles.acceleration.par_iter_mut().with_min_len(4096).for_each(|a| *a += g);
+        }
+        Ok(())
+    }
+    fn energy(&self, world: &World) -> EnergyShare {
+        EnergyShare { external_work: self.potential_sum(world) - self.reference, ..Default::default() }
+    }
+}
+
+/// What a [`Load`] applies.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LoadKind {
+    /// An acceleration (N/kg) on every selected particle.
+    Acceleration(Vec3),
+    /// A total force (N) shared equally by the selected particles.
+    TotalForce(Vec3),
+}
+
+/// A ramped external load on part of a body. Work is Σ F(t_{n+½})·(x_{n+1} − x_n), exact for constant loads.
+#[derive(Debug)]
+pub struct Load {
+    pub name: String,
+    pub body: BodyId,
+    pub selection: Selection,
+    pub kind: LoadKind,
+    pub ramp: Ramp,
+    work: f64,
+}
+
+impl Load {
+    pub fn new(name: impl Into<String>, body: BodyId, selection: Selection, kind: LoadKind, ramp: Ramp) -> Self {
+        Self { name: name.into(), body, selection, kind, ramp, work: 0.0 }
+    }
+    /// The force on particle i of mass m at load factor s.
+    #[inline]
+    fn force(&self, m: f64, count: usize, s: f64) -> Vec3 {
+        match self.kind {
+            LoadKind::Acceleration(a) => a * (m * s),
+            LoadKind::TotalForce(f) => f * (s / count as f64),
+        }
+    }
+}
+
+impl Stage for Load {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn access(&self) -> Access {
+        Access { reads: vec![self.body], writes: vec![self.body] }
+    }
+    fn after_drift(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
+        // velocities are v_{n+1/2} here and positions have just moved by v dt
+        let s = self.ramp.factor(ctx.time - 0.5 * ctx.dt);
+        let p = &world.bodies[self.body].particles;
+        let count = self.selection.count(p.len());
+        let w = |i: usize| self.force(p.mass[i], count, s).dot(&p.velocity[i]) * ctx.dt;
+        self.work += match &self.selection {
+            Selection::All => reduce::sum(p.len(), w),
+            Selection::Indices(idx) => reduce::sum(idx.len(), |k| w(idx[k] as usize)),
+        };
+        Ok(())
+    }
+    fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
+        let s = self.ramp.factor(ctx.time);
+        let p = &mut world.bodies[self.body].particles;
+        let count = self.selection.count(p.len());
+        match &self.selection {
+            Selection::All => {
+                let (acc, mass) = (&mut p.acceleration, &p.mass);
+                acc.par_iter_mut().zip(mass.par_iter()).for_each(|(a, &m)| *a += self.force(m, count, s) / m);
+            }
+            Selection::Indices(idx) => {
+                for &i in idx {
+                    let i = i as usize;
+                    let m = p.mass[i];
+                    p.acceleration[i] += self.force(m, count, s) / m;
+                }
+            }
+        }
+        Ok(())
+    }
+    fn energy(&self, _world: &World) -> EnergyShare {
+        EnergyShare { external_work: self.work, ..Default::default() }
+    }
+}
+
+/// A rigid plane through `point` with unit `normal` pointing into the allowed half-space. A particle found
+/// behind it after a drift is reflected: its normal offset and normal velocity are reversed and scaled by the
+/// restitution coefficient e; the kinetic energy ½ m (1 − e²) v_n² is counted as dissipated.
+#[derive(Debug)]
+pub struct Plane {
+    pub name: String,
+    pub point: Vec3,
+    pub normal: Vec3,
+    pub restitution: f64,
+    pub bodies: Vec<BodyId>,
+    dissipated: f64,
+}
+
+impl Plane {
+    /// # Panics
+    /// If the normal is zero or restitution is outside [0, 1] (the scene loader refuses these first).
+    pub fn new(name: impl Into<String>, point: Vec3, normal: Vec3, restitution: f64, bodies: Vec<BodyId>) -> Self {
+        assert!(normal.norm() > 0.0 && (0.0..=1.0).contains(&restitution));
+        Self { name: name.into(), point, normal: normal.normalize(), restitution, bodies, dissipated: 0.0 }
+    }
+}
+
+impl Stage for Plane {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn access(&self) -> Access {
+        Access { reads: self.bodies.clone(), writes: self.bodies.clone() }
+    }
+    fn after_drift(&mut self, world: &mut World, _ctx: &StepCtx) -> Result<(), SimError> {
+        let (n, x0, e) = (self.normal, self.point, self.restitution);
+        for &b in &self.bodies {
+            let p = &mut world.bodies[b].particles;
+            let mass = &p.mass;
+            self.dissipated += reduce::for_each_sum(&mut p.position, &mut p.velocity, |i, x, v| {
+                let d = (*x - x0).dot(&n);
+                if d >= 0.0 {
+                    return 0.0;
+                }
+                *x -= n * ((1.0 + e) * d);
+                let vn = v.dot(&n);
+                if vn < 0.0 {
+                    *v -= n * ((1.0 + e) * vn);
+                    0.5 * mass[i] * (1.0 - e * e) * vn * vn
+                } else {
+                    0.0
+                }
+            });
+        }
+        Ok(())
+    }
+    fn energy(&self, _world: &World) -> EnergyShare {
+        EnergyShare { dissipated: self.dissipated, ..Default::default() }
+    }
+}
+
+/// Holds chosen velocity components of selected particles at prescribed values (fixed supports, imposed
+/// motion). Must come after every force stage: it zeroes those acceleration components.
+#[derive(Debug)]
+pub struct FixedComponents {
+    pub body: BodyId,
+    pub selection: Selection,
+    pub mask: [bool; 3],
+    pub velocity: Vec3,
+}
+
+impl FixedComponents {
+    fn apply(&self, world: &mut World, accel: bool) {
+        let p = &mut world.bodies[self.body].particles;
+        let (mask, vel) = (self.mask, self.velocity);
+        let set = |v: &mut Vec3, a: &mut Vec3| {
+            for c in 0..3 {
+                if mask[c] {
+                    if accel {
+                        a[c] = 0.0;
+                    } else {
+                        v[c] = vel[c];
+                    }
+                }
+            }
+        };
+        match &self.selection {
+            Selection::All => {
+                p.velocity.par_iter_mut().zip(p.acceleration.par_iter_mut()).for_each(|(v, a)| set(v, a));
+            }
+            Selection::Indices(idx) => {
+                for &i in idx {
+                    let i = i as usize;
+                    set(&mut p.velocity[i], &mut p.acceleration[i]);
+                }
+            }
+        }
+    }
+}
+
+impl Stage for FixedComponents {
+    fn name(&self) -> &str {
+        "fixed_components"
+    }
+    fn access(&self) -> Access {
+        Access { reads: vec![], writes: vec![self.body] }
+    }
+    fn init(&mut self, world: &mut World) -> Result<(), SimError> {
+        self.apply(world, false);
+        Ok(())
+    }
+    fn forces(&mut self, world: &mut World, _ctx: &StepCtx) -> Result<(), SimError> {
+        self.apply(world, true);
+        Ok(())
+    }
+    fn after_kick(&mut self, world: &mut World, _ctx: &StepCtx) -> Result<(), SimError> {
+        self.apply(world, false);
+        Ok(())
+    }
+}

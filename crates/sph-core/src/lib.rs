@@ -1,0 +1,46 @@
+//! # sph-core — fissure's particle core
+//!
+//! `sph-core` owns what every kind of physics in fissure shares and nothing that belongs to one of them:
+//!
+//! - [`kernel`]: smoothing kernels (the cubic spline of Combescure et al. 2008 eq. (1), Wendland C2), in 2-D
+//!   and 3-D, value and gradient;
+//! - [`correction`]: first-order (linear-exact, MLS-type) corrected kernel gradients;
+//! - [`grid`]: the scene's one neighbour structure, a uniform cell grid built by a parallel counting sort,
+//!   with optional periodic axes, queried on the fly or turned into compressed (CSR) neighbour lists;
+//! - [`particles`]: particle storage in structure-of-arrays form, one [`particles::ParticleSet`] per body;
+//! - [`world`], [`stage`], [`schedule`]: a scene's bodies, the [`stage::Stage`] trait that each piece of
+//!   physics implements, and the schedule that steps them with explicit central differences
+//!   (kick–drift–kick velocity Verlet) under the smallest stable time step;
+//! - [`ballistic`]: the first physics stages (uniform gravity, body loads, rigid planes, fixed components),
+//!   real enough to test the whole pipeline against exact solutions.
+//!
+//! Physics crates (`sph-fsi`, `sph-shell`) add their own stages and per-body data; a scene only schedules the
+//! stages its bodies need, so a fluid-only scene builds no shell data and runs no shell code.
+//!
+//! All parallel loops use rayon and write only their own particle's entries, so results do not depend on the
+//! number of threads.
+//!
+//! ```
+//! use sph_core::kernel::{Kernel, KernelKind};
+//! let k = Kernel::new(KernelKind::CubicSpline, 3);
+//! let h = 0.1;
+//! assert!((k.w(0.0, h) - 1.0 / (std::f64::consts::PI * h * h * h)).abs() < 1e-9);
+//! assert_eq!(k.w(2.0 * h, h), 0.0);
+//! ```
+
+pub mod ballistic;
+pub mod correction;
+pub mod grid;
+pub mod kernel;
+pub mod particles;
+pub mod reduce;
+pub mod schedule;
+pub mod stage;
+pub mod world;
+
+/// The floating-point type of every field: f64 throughout.
+pub type Real = f64;
+/// A 3-vector; 2-D scenes keep z = 0.
+pub type Vec3 = nalgebra::Vector3<f64>;
+/// A 3×3 matrix.
+pub type Mat3 = nalgebra::Matrix3<f64>;
