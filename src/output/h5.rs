@@ -1,0 +1,445 @@
+//! [`OutputWriter`]: the HDF5 result file of one run.
+//!
+//! The writer owns the open file, the `/frames` and `/series` groups, the
+//! series datasets and the XDMF sidecar. Every frame is validated completely
+//! before anything is written, and every write that adds a frame ends with an
+//! HDF5 flush followed by an atomic rewrite of the sidecar.
+
+use std::collections::{BTreeMap, HashSet};
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+use std::time::SystemTime;
+
+use hdf5::types::{H5Type, VarLenUnicode};
+use hdf5::{Dataset, Extent, File, Group, Location, SimpleExtents};
+use ndarray::ArrayView2;
+
+use super::xdmf::XdmfDoc;
+use super::{
+    check_name, iso8601_utc, BodyFrame, Context, FieldData, OutputError, RunMeta, RunStatus,
+    POSITION_FIELD, UNITS,
+};
+
+/// Rows per chunk of a series dataset.
+pub const SERIES_CHUNK_ROWS: usize = 64;
+
+/// Root attributes managed by the writer; [`OutputWriter::set_attr_str`] and
+/// [`OutputWriter::set_attr_f64`] refuse them.
+pub const RESERVED_ATTRS: &[&str] = &[
+    "fissure_version",
+    "scenario",
+    "scenario_path",
+    "start_time",
+    "threads",
+    "dt_policy",
+    "dimension",
+    "units",
+    "status",
+    "complete",
+    "end_time",
+    "error",
+];
+
+/// Name of the group of frame `index` below `/frames`: the index, zero-padded
+/// to (at least) six digits.
+pub fn frame_group_name(index: usize) -> String {
+    format!("{index:06}")
+}
+
+/// One declared time series.
+#[derive(Debug)]
+struct Series {
+    dataset: Dataset,
+    columns: usize,
+    rows: usize,
+}
+
+/// Writer of one run's HDF5 result file and its XDMF sidecar.
+///
+/// Dropping the writer without [`finish`](Self::finish) flushes the file and
+/// leaves it marked `status = "running"`, `complete = 0`.
+#[derive(Debug)]
+pub struct OutputWriter {
+    path: PathBuf,
+    file: File,
+    frames: Group,
+    series_group: Group,
+    series: BTreeMap<String, Series>,
+    frame_count: usize,
+    xdmf: XdmfDoc,
+    finished: bool,
+}
+
+impl OutputWriter {
+    /// Creates (or truncates) the result file at `path`, writes the run
+    /// metadata and an empty XDMF sidecar.
+    pub fn create(path: &Path, meta: &RunMeta) -> Result<Self, OutputError> {
+        let xdmf = XdmfDoc::new(path)?;
+        let file = File::create(path).ctx(path, || "cannot create HDF5 file")?;
+        let frames = file
+            .create_group("frames")
+            .ctx(path, || "cannot create /frames")?;
+        let series_group = file
+            .create_group("series")
+            .ctx(path, || "cannot create /series")?;
+        let mut writer = Self {
+            path: path.to_path_buf(),
+            file,
+            frames,
+            series_group,
+            series: BTreeMap::new(),
+            frame_count: 0,
+            xdmf,
+            finished: false,
+        };
+        writer.write_meta(meta)?;
+        writer.flush()?;
+        writer.xdmf.write()?;
+        Ok(writer)
+    }
+
+    /// Path of the HDF5 file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Path of the XDMF sidecar.
+    pub fn xdmf_path(&self) -> &Path {
+        self.xdmf.path()
+    }
+
+    /// Number of frames written so far (the index the next frame gets).
+    pub fn frame_count(&self) -> usize {
+        self.frame_count
+    }
+
+    /// Appends frame number [`frame_count`](Self::frame_count) at simulation
+    /// time `time` (s) and step `step`, flushes the file and rewrites the
+    /// XDMF sidecar.
+    ///
+    /// Nothing is written when the frame is invalid: non-finite time, bad or
+    /// duplicate body/field names, a body without a vector `position`, or a
+    /// field whose length differs from the number of positions.
+    pub fn write_frame(
+        &mut self,
+        time: f64,
+        step: u64,
+        bodies: &[BodyFrame],
+    ) -> Result<(), OutputError> {
+        self.check_frame(time, bodies)?;
+        let index = self.frame_count;
+        let name = frame_group_name(index);
+        if let Err(err) = self.write_frame_group(&name, time, step, bodies) {
+            // Best effort: leave no half-written frame behind.
+            let _ = self.frames.unlink(&name);
+            return Err(err);
+        }
+        self.frame_count += 1;
+        self.flush()?;
+        self.xdmf.push_frame(index, time, bodies);
+        self.xdmf.write()
+    }
+
+    /// Declares the time series `/series/<name>` with the given columns; the
+    /// first column must be `"time"`.
+    pub fn declare_series(&mut self, name: &str, columns: &[&str]) -> Result<(), OutputError> {
+        check_name(&self.path, "series", name)?;
+        if self.series.contains_key(name) {
+            return Err(self.invalid(format!("series {name:?} is already declared")));
+        }
+        self.check_columns(name, columns)?;
+        let ncols = columns.len();
+        let extents = SimpleExtents::new([Extent::resizable(0), Extent::fixed(ncols)]);
+        let dataset = self
+            .series_group
+            .new_dataset::<f64>()
+            .chunk((SERIES_CHUNK_ROWS, ncols))
+            .shape(extents)
+            .create(name)
+            .ctx(&self.path, || format!("cannot create series {name:?}"))?;
+        let labels = columns
+            .iter()
+            .map(|c| self.varlen(c))
+            .collect::<Result<Vec<_>, _>>()?;
+        dataset
+            .new_attr_builder()
+            .with_data(labels.as_slice())
+            .create("columns")
+            .ctx(&self.path, || {
+                format!("cannot write columns of series {name:?}")
+            })?;
+        let series = Series {
+            dataset,
+            columns: ncols,
+            rows: 0,
+        };
+        self.series.insert(name.to_owned(), series);
+        Ok(())
+    }
+
+    /// Appends one row to series `name`; `row.len()` must equal its number
+    /// of columns. Rows reach the disk at the next frame, `flush` or `finish`.
+    pub fn append_series(&mut self, name: &str, row: &[f64]) -> Result<(), OutputError> {
+        let Some(series) = self.series.get_mut(name) else {
+            return Err(self.invalid(format!("series {name:?} was never declared")));
+        };
+        if row.len() != series.columns {
+            let expected = series.columns;
+            return Err(self.invalid(format!(
+                "series {name:?} has {expected} columns but the row has {} values",
+                row.len()
+            )));
+        }
+        let (rows, columns) = (series.rows, series.columns);
+        let path = &self.path;
+        series
+            .dataset
+            .resize((rows + 1, columns))
+            .ctx(path, || format!("cannot grow series {name:?}"))?;
+        series.dataset.write_slice(row, (rows, ..)).ctx(path, || {
+            format!("cannot write row {rows} of series {name:?}")
+        })?;
+        series.rows += 1;
+        Ok(())
+    }
+
+    /// Sets (or replaces) the string root attribute `key`.
+    pub fn set_attr_str(&mut self, key: &str, value: &str) -> Result<(), OutputError> {
+        self.check_user_attr(key)?;
+        put_str(&self.file, &self.path, key, value)
+    }
+
+    /// Sets (or replaces) the `f64` root attribute `key`.
+    pub fn set_attr_f64(&mut self, key: &str, value: f64) -> Result<(), OutputError> {
+        self.check_user_attr(key)?;
+        put_scalar(&self.file, &self.path, key, &value)
+    }
+
+    /// Flushes all written data and metadata to disk (`H5Fflush`).
+    pub fn flush(&mut self) -> Result<(), OutputError> {
+        self.file
+            .flush()
+            .ctx(&self.path, || "cannot flush HDF5 file")
+    }
+
+    /// Records how the run ended (`status`, `complete`, `end_time`, and
+    /// `error` for a failure) and flushes the file.
+    pub fn finish(mut self, status: RunStatus) -> Result<(), OutputError> {
+        let end_time = iso8601_utc(SystemTime::now());
+        match &status {
+            RunStatus::Complete => self.put_status("complete", 1)?,
+            RunStatus::Failed(message) => {
+                self.put_status("failed", 0)?;
+                put_str(&self.file, &self.path, "error", message)?;
+            }
+        }
+        put_str(&self.file, &self.path, "end_time", &end_time)?;
+        self.flush()?;
+        self.finished = true;
+        Ok(())
+    }
+
+    fn write_meta(&mut self, meta: &RunMeta) -> Result<(), OutputError> {
+        let strings = [
+            ("fissure_version", meta.version.as_str()),
+            ("scenario", &meta.scenario_text),
+            ("scenario_path", &meta.scenario_path),
+            ("start_time", &meta.start_time),
+            ("dt_policy", &meta.dt_policy),
+            ("units", UNITS),
+        ];
+        for (key, value) in strings {
+            put_str(&self.file, &self.path, key, value)?;
+        }
+        put_scalar(&self.file, &self.path, "threads", &(meta.threads as u64))?;
+        put_scalar(
+            &self.file,
+            &self.path,
+            "dimension",
+            &(meta.dimension as u64),
+        )?;
+        self.put_status("running", 0)
+    }
+
+    fn put_status(&self, status: &str, complete: u8) -> Result<(), OutputError> {
+        put_str(&self.file, &self.path, "status", status)?;
+        put_scalar(&self.file, &self.path, "complete", &complete)
+    }
+
+    fn write_frame_group(
+        &self,
+        name: &str,
+        time: f64,
+        step: u64,
+        bodies: &[BodyFrame],
+    ) -> Result<(), OutputError> {
+        let group = self
+            .frames
+            .create_group(name)
+            .ctx(&self.path, || format!("cannot create /frames/{name}"))?;
+        put_scalar(&group, &self.path, "time", &time)?;
+        put_scalar(&group, &self.path, "step", &step)?;
+        for body in bodies {
+            let body_group = group.create_group(body.name).ctx(&self.path, || {
+                format!("cannot create /frames/{name}/{}", body.name)
+            })?;
+            for (field, data) in &body.fields {
+                write_field(&body_group, field, data).ctx(&self.path, || {
+                    format!("cannot write /frames/{name}/{}/{field}", body.name)
+                })?;
+            }
+        }
+        Ok(())
+    }
+
+    fn check_frame(&self, time: f64, bodies: &[BodyFrame]) -> Result<(), OutputError> {
+        if !time.is_finite() {
+            return Err(self.invalid(format!("frame time {time} is not finite")));
+        }
+        let mut names = HashSet::new();
+        for body in bodies {
+            check_name(&self.path, "body", body.name)?;
+            if !names.insert(body.name) {
+                return Err(
+                    self.invalid(format!("body {:?} appears twice in the frame", body.name))
+                );
+            }
+            self.check_body(body)?;
+        }
+        Ok(())
+    }
+
+    fn check_body(&self, body: &BodyFrame) -> Result<(), OutputError> {
+        let n = match body.fields.iter().find(|(f, _)| *f == POSITION_FIELD) {
+            Some((_, FieldData::Vector(p))) => p.len(),
+            Some((_, other)) => {
+                return Err(self.invalid(format!(
+                    "body {:?}: field {POSITION_FIELD:?} must be a vector, not {}",
+                    body.name,
+                    other.kind()
+                )))
+            }
+            None => {
+                return Err(self.invalid(format!(
+                    "body {:?} has no {POSITION_FIELD:?} field",
+                    body.name
+                )))
+            }
+        };
+        let mut names = HashSet::new();
+        for (field, data) in &body.fields {
+            check_name(&self.path, "field", field)?;
+            if !names.insert(*field) {
+                return Err(self.invalid(format!(
+                    "body {:?}: field {field:?} appears twice",
+                    body.name
+                )));
+            }
+            if data.len() != n {
+                return Err(self.invalid(format!(
+                    "body {:?}: field {field:?} has {} values for {n} particles",
+                    body.name,
+                    data.len()
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    fn check_columns(&self, name: &str, columns: &[&str]) -> Result<(), OutputError> {
+        if columns.first() != Some(&"time") {
+            return Err(self.invalid(format!(
+                "series {name:?}: the first column must be \"time\", got {columns:?}"
+            )));
+        }
+        let mut seen = HashSet::new();
+        for column in columns {
+            if column.is_empty() || column.contains('\0') || !seen.insert(*column) {
+                return Err(self.invalid(format!(
+                    "series {name:?}: column {column:?} is empty, contains NUL or is repeated"
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    fn check_user_attr(&self, key: &str) -> Result<(), OutputError> {
+        if key.is_empty() || key.contains('\0') {
+            return Err(self.invalid(format!("invalid attribute name {key:?}")));
+        }
+        if RESERVED_ATTRS.contains(&key) {
+            return Err(self.invalid(format!(
+                "attribute {key:?} is managed by the writer and cannot be set directly"
+            )));
+        }
+        Ok(())
+    }
+
+    fn varlen(&self, text: &str) -> Result<VarLenUnicode, OutputError> {
+        to_varlen(&self.path, text)
+    }
+
+    fn invalid(&self, what: String) -> OutputError {
+        OutputError::invalid(&self.path, what)
+    }
+}
+
+impl Drop for OutputWriter {
+    fn drop(&mut self) {
+        if !self.finished {
+            // The status attributes still say "running"; only make sure that
+            // everything written so far is on disk.
+            let _ = self.file.flush();
+        }
+    }
+}
+
+/// Writes one field as a new dataset of `group`.
+fn write_field(group: &Group, name: &str, data: &FieldData) -> hdf5::Result<Dataset> {
+    let builder = group.new_dataset_builder();
+    match data {
+        FieldData::Scalar(values) => builder.with_data(*values).create(name),
+        FieldData::Int(values) => builder.with_data(*values).create(name),
+        FieldData::Vector(values) => {
+            let flat: Vec<f64> = values.iter().flat_map(|v| [v.x, v.y, v.z]).collect();
+            let view = ArrayView2::from_shape((values.len(), 3), &flat)
+                .expect("three components per vector");
+            builder.with_data(view).create(name)
+        }
+    }
+}
+
+fn to_varlen(path: &Path, text: &str) -> Result<VarLenUnicode, OutputError> {
+    VarLenUnicode::from_str(text).map_err(|_| {
+        OutputError::invalid(path, format!("string {text:?} contains a NUL character"))
+    })
+}
+
+/// Sets the scalar variable-length UTF-8 string attribute `key` of `loc`,
+/// replacing any existing attribute of that name.
+pub(crate) fn put_str(
+    loc: &Location,
+    path: &Path,
+    key: &str,
+    value: &str,
+) -> Result<(), OutputError> {
+    put_scalar(loc, path, key, &to_varlen(path, value)?)
+}
+
+/// Sets the scalar attribute `key` of `loc`, replacing any existing one.
+pub(crate) fn put_scalar<T: H5Type>(
+    loc: &Location,
+    path: &Path,
+    key: &str,
+    value: &T,
+) -> Result<(), OutputError> {
+    let what = || format!("cannot write attribute {key:?} of {}", loc.name());
+    let exists = loc.attr_names().ctx(path, what)?.iter().any(|n| n == key);
+    if exists {
+        loc.delete_attr(key).ctx(path, what)?;
+    }
+    loc.new_attr::<T>()
+        .create(key)
+        .and_then(|attr| attr.write_scalar(value))
+        .ctx(path, what)
+}

@@ -1,0 +1,326 @@
+//! Running a scene to its end time: output frames and series at their intervals, progress, and a summary.
+//! Output is created only after the scene has been fully checked (that happened when it was loaded), frames
+//! are flushed as they are written, and a failed run records why in the file before returning.
+
+use crate::output::{BodyFrame, FieldData, OutputError, OutputWriter, RunMeta, RunStatus};
+use crate::scene::Scene;
+use sph_core::particles::FieldRef;
+use sph_core::schedule::Energies;
+use sph_core::stage::SimError;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::{Duration, Instant, SystemTime};
+
+/// How progress is shown.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Progress {
+    /// A progress bar if stderr is a terminal, plain log lines otherwise.
+    Auto,
+    /// Plain log lines on stderr.
+    Log,
+    Quiet,
+}
+
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    pub output: PathBuf,
+    /// Overrides `[simulation] threads`.
+    pub threads: Option<usize>,
+    pub progress: Progress,
+}
+
+/// What a finished (or failed) run did.
+#[derive(Clone, Debug)]
+pub struct RunSummary {
+    pub name: String,
+    pub steps: u64,
+    pub wall: Duration,
+    pub particles: usize,
+    pub threads: usize,
+    pub frames: usize,
+    pub end_time: f64,
+    pub energies: Energies,
+    /// Balance drift (kinetic + internal + dissipated − external work, minus its initial value).
+    pub balance_error: f64,
+    /// The drift relative to the largest energy seen in the run.
+    pub balance_error_rel: f64,
+    pub output: PathBuf,
+}
+
+impl RunSummary {
+    pub fn particle_steps_per_second(&self) -> f64 {
+        self.particles as f64 * self.steps as f64 / self.wall.as_secs_f64().max(1e-9)
+    }
+}
+
+impl std::fmt::Display for RunSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let e = &self.energies;
+        writeln!(
+            f,
+            "run `{}`: t = {:.6e} s in {} steps, {:.3} s wall on {} thread(s)",
+            self.name,
+            self.end_time,
+            self.steps,
+            self.wall.as_secs_f64(),
+            self.threads
+        )?;
+        writeln!(f, "  {} particles, {:.3e} particle-steps/s", self.particles, self.particle_steps_per_second())?;
+        writeln!(
+            f,
+            "  energy [J]: kinetic {:.6e}, internal {:.6e}, dissipated {:.6e}, external work {:.6e}",
+            e.kinetic, e.internal, e.dissipated, e.external_work
+        )?;
+        writeln!(f, "  energy balance error {:.3e} J ({:.3e} relative)", self.balance_error, self.balance_error_rel)?;
+        write!(f, "  output {} ({} frames)", self.output.display(), self.frames)
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    #[error("{error}\n  output up to t = {time:.6e} s kept in {} (marked failed)", output.display())]
+    Simulation { error: SimError, time: f64, output: PathBuf, summary: Box<RunSummary> },
+    #[error("cannot start {threads} threads: {message}")]
+    Threads { threads: usize, message: String },
+}
+
+/// Runs `scene` to its end time, writing `opts.output` (and its XDMF sidecar).
+pub fn run(scene: &mut Scene, opts: &RunOptions) -> Result<RunSummary, RunError> {
+    let threads = opts.threads.unwrap_or(scene.settings.threads);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| RunError::Threads { threads, message: e.to_string() })?;
+    pool.install(|| run_in_pool(scene, opts, pool.current_num_threads()))
+}
+
+/// Output times k·interval (and the end time), as integer counts so they never drift.
+struct Clock {
+    interval: f64,
+    next: u64,
+}
+
+impl Clock {
+    fn due(&self, end: f64) -> f64 {
+        (self.next as f64 * self.interval).min(end)
+    }
+    /// Whether an output is due at `t` (within `tol`); if so, moves to the first time after `t`.
+    fn take(&mut self, t: f64, end: f64, tol: f64) -> bool {
+        if t + tol < self.due(end) {
+            return false;
+        }
+        while self.next as f64 * self.interval <= t + tol {
+            self.next += 1;
+        }
+        true
+    }
+}
+
+fn run_in_pool(scene: &mut Scene, opts: &RunOptions, threads: usize) -> Result<RunSummary, RunError> {
+    let meta = RunMeta {
+        version: env!("CARGO_PKG_VERSION").to_string(),
+        scenario_text: scene.source_text.clone(),
+        scenario_path: scene.source_path.display().to_string(),
+        start_time: crate::output::iso8601_utc(SystemTime::now()),
+        threads,
+        dt_policy: scene.schedule.policy().describe(),
+        dimension: scene.settings.dim,
+    };
+    let mut out = OutputWriter::create(&opts.output, &meta)?;
+    for (name, cols) in scene.global_series() {
+        let cols: Vec<&str> = cols.iter().map(String::as_str).collect();
+        out.declare_series(&name, &cols)?;
+    }
+    for p in &scene.probes {
+        let cols = p.columns();
+        let cols: Vec<&str> = cols.iter().map(String::as_str).collect();
+        out.declare_series(&p.name, &cols)?;
+    }
+    out.set_attr_str("stages", &scene.schedule.stage_names().join(", "))?;
+
+    let start = Instant::now();
+    let end = scene.settings.end_time;
+    let steps0 = scene.world.step;
+    let mut tracker = EnergyTracker::default();
+    let mut frames = Clock { interval: scene.settings.output_interval, next: 0 };
+    let mut series = Clock { interval: scene.settings.series_interval, next: 0 };
+    let mut reporter = Reporter::new(opts.progress, end, scene.world.particle_count());
+    let mut last_dt = 0.0;
+
+    let result: Result<(), SimError> = (|| {
+        scene.init()?;
+        // times closer than this are the same output time
+        let tol = 1e-9 * scene.settings.output_interval.min(scene.settings.series_interval);
+        loop {
+            let t = scene.world.time;
+            let at_end = t >= end - tol;
+            if series.take(t, end, tol) || at_end {
+                write_series(scene, &mut out, &mut tracker, last_dt).map_err(output_failure(t))?;
+            }
+            if frames.take(t, end, tol) || at_end {
+                write_frame(scene, &mut out).map_err(output_failure(t))?;
+            }
+            if at_end {
+                return Ok(());
+            }
+            let target = frames.due(end).min(series.due(end));
+            last_dt = scene.step_until(target)?;
+            reporter.update(scene.world.time, scene.world.step - steps0, last_dt);
+        }
+    })();
+    reporter.finish();
+
+    let energies = scene.energies();
+    let summary = RunSummary {
+        name: scene.settings.name.clone(),
+        steps: scene.world.step - steps0,
+        wall: start.elapsed(),
+        particles: scene.world.particle_count(),
+        threads,
+        frames: out.frame_count(),
+        end_time: scene.world.time,
+        energies,
+        balance_error: tracker.error(&energies),
+        balance_error_rel: tracker.relative(&energies),
+        output: opts.output.clone(),
+    };
+    out.set_attr_f64("wall_time_s", summary.wall.as_secs_f64())?;
+    out.set_attr_f64("steps", summary.steps as f64)?;
+    match result {
+        Ok(()) => {
+            out.finish(RunStatus::Complete)?;
+            Ok(summary)
+        }
+        Err(error) => {
+            out.finish(RunStatus::Failed(error.to_string()))?;
+            Err(RunError::Simulation { error, time: scene.world.time, output: opts.output.clone(), summary: Box::new(summary) })
+        }
+    }
+}
+
+fn output_failure(t: f64) -> impl Fn(OutputError) -> SimError {
+    move |e| SimError::Stage { stage: "output".into(), time: t, body: None, particle: None, message: e.to_string() }
+}
+
+/// Tracks the energy balance against its initial value and the largest energy seen.
+#[derive(Default)]
+struct EnergyTracker {
+    initial: Option<f64>,
+    scale: f64,
+}
+
+impl EnergyTracker {
+    fn observe(&mut self, e: &Energies) {
+        let b = e.balance();
+        self.initial.get_or_insert(b);
+        self.scale = self.scale.max(e.kinetic.abs() + e.internal.abs() + e.dissipated.abs() + e.external_work.abs());
+    }
+    fn error(&self, e: &Energies) -> f64 {
+        e.balance() - self.initial.unwrap_or(e.balance())
+    }
+    fn relative(&self, e: &Energies) -> f64 {
+        if self.scale > 0.0 {
+            self.error(e) / self.scale
+        } else {
+            0.0
+        }
+    }
+}
+
+fn write_series(scene: &Scene, out: &mut OutputWriter, tracker: &mut EnergyTracker, dt: f64) -> Result<(), OutputError> {
+    let t = scene.world.time;
+    let e = scene.energies();
+    tracker.observe(&e);
+    out.append_series("energy", &[t, e.kinetic, e.internal, e.dissipated, e.external_work, tracker.error(&e)])?;
+    let mut masses = vec![t];
+    masses.extend(scene.world.bodies.iter().map(|b| b.particles.total_mass()));
+    out.append_series("mass", &masses)?;
+    out.append_series("timestep", &[t, dt, scene.world.step as f64])?;
+    for p in &scene.probes {
+        let mut row = vec![t];
+        row.extend(p.sample(&scene.world, &scene.kernel));
+        out.append_series(&p.name, &row)?;
+    }
+    Ok(())
+}
+
+fn write_frame(scene: &Scene, out: &mut OutputWriter) -> Result<(), OutputError> {
+    let fields: Vec<Vec<(&'static str, FieldRef)>> = scene.world.bodies.iter().map(|b| b.fields()).collect();
+    let frames: Vec<BodyFrame> = scene
+        .world
+        .bodies
+        .iter()
+        .zip(&fields)
+        .map(|(b, fs)| BodyFrame {
+            name: &b.name,
+            fields: fs
+                .iter()
+                .map(|(n, f)| {
+                    let data = match f {
+                        FieldRef::Scalar(s) => FieldData::Scalar(s),
+                        FieldRef::Vector(v) => FieldData::Vector(v),
+                        FieldRef::Int(v) => FieldData::Int(v),
+                    };
+                    (*n, data)
+                })
+                .collect(),
+        })
+        .collect();
+    out.write_frame(scene.world.time, scene.world.step, &frames)
+}
+
+/// Progress on stderr: an indicatif bar on a terminal, periodic plain lines otherwise.
+struct Reporter {
+    bar: Option<indicatif::ProgressBar>,
+    log: bool,
+    end: f64,
+    particles: usize,
+    started: Instant,
+    last_log: Instant,
+    next_fraction: f64,
+}
+
+impl Reporter {
+    fn new(mode: Progress, end: f64, particles: usize) -> Self {
+        let tty = std::io::stderr().is_terminal();
+        let bar = (mode == Progress::Auto && tty).then(|| {
+            let b = indicatif::ProgressBar::new(1000);
+            b.set_style(
+                indicatif::ProgressStyle::with_template("{bar:30} {percent:>3}% {msg} eta {eta}")
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            b
+        });
+        let log = matches!(mode, Progress::Log) || (mode == Progress::Auto && !tty);
+        let now = Instant::now();
+        Self { bar, log, end, particles, started: now, last_log: now, next_fraction: 0.1 }
+    }
+
+    fn update(&mut self, t: f64, steps: u64, dt: f64) {
+        let fraction = (t / self.end).clamp(0.0, 1.0);
+        if let Some(b) = &self.bar {
+            b.set_position((fraction * 1000.0) as u64);
+            b.set_message(format!("t={t:.4e} s  steps={steps}  dt={dt:.3e}  n={}", self.particles));
+        } else if self.log && (fraction >= self.next_fraction || self.last_log.elapsed().as_secs() >= 10) {
+            let wall = self.started.elapsed().as_secs_f64();
+            let eta = if fraction > 0.0 { wall * (1.0 - fraction) / fraction } else { f64::NAN };
+            eprintln!(
+                "fissure: {:5.1}%  t = {t:.4e} s  steps {steps}  dt {dt:.3e} s  {} particles  wall {wall:.1} s  eta {eta:.1} s",
+                fraction * 100.0,
+                self.particles
+            );
+            self.last_log = Instant::now();
+            while self.next_fraction <= fraction {
+                self.next_fraction += 0.1;
+            }
+        }
+    }
+
+    fn finish(&mut self) {
+        if let Some(b) = self.bar.take() {
+            b.finish_and_clear();
+        }
+    }
+}

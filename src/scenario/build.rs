@@ -1,0 +1,729 @@
+//! Semantic checks and construction: from a parsed [`ScenarioSpec`] to a runnable scene. Diagnostics are
+//! collected (not only the first) and each points at its key.
+
+use super::diag::{Diagnostic, ScenarioError};
+use super::schema::*;
+use super::shapes::{Shape, SHAPE_TYPES};
+use crate::probe::{Probe, ProbeKind, Reduction};
+use crate::scene::Scene;
+use sph_core::ballistic::{FixedComponents, Gravity, Load, LoadKind, Plane, Ramp, Selection};
+use sph_core::kernel::{Kernel, KernelKind};
+use sph_core::particles::ParticleSet;
+use sph_core::schedule::{Schedule, TimeStepPolicy};
+use sph_core::stage::Stage;
+use sph_core::world::{Body, BodyKind, World};
+use sph_core::Vec3;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use toml::Spanned;
+
+/// Resolution presets: a multiplier on every body's spacing. Provisional (resolution only) until the
+/// speed/accuracy study defines them from measurements.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Quality {
+    Draft,
+    Standard,
+    Fine,
+}
+
+impl Quality {
+    pub fn spacing_factor(self) -> f64 {
+        match self {
+            Quality::Draft => 2.0,
+            Quality::Standard => 1.0,
+            Quality::Fine => 0.5,
+        }
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            Quality::Draft => "draft",
+            Quality::Standard => "standard",
+            Quality::Fine => "fine",
+        }
+    }
+}
+
+/// The `[simulation]` table, checked.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Settings {
+    pub name: String,
+    pub dim: usize,
+    pub end_time: f64,
+    pub output_interval: f64,
+    pub series_interval: f64,
+    pub policy: TimeStepPolicy,
+    /// 0 = all cores.
+    pub threads: usize,
+    pub quality: Quality,
+    pub gravity: Vec3,
+    pub kernel: KernelKind,
+    pub smoothing_ratio: f64,
+    pub max_particles: usize,
+}
+
+/// Bodies kinds this version can simulate.
+const IMPLEMENTED_KINDS: &[BodyKind] = &[BodyKind::Particles];
+
+struct Checker<'a> {
+    diags: Vec<Diagnostic>,
+    dim: usize,
+    dir: &'a Path,
+}
+
+fn span<T>(s: &Spanned<T>) -> Option<Range<usize>> {
+    Some(s.span())
+}
+
+impl Checker<'_> {
+    fn err(&mut self, msg: impl Into<String>, at: Option<Range<usize>>) {
+        self.diags.push(Diagnostic::new(msg, at));
+    }
+    fn err_help(&mut self, msg: impl Into<String>, at: Option<Range<usize>>, help: impl Into<String>) {
+        self.diags.push(Diagnostic::new(msg, at).with_help(help));
+    }
+
+    /// A finite number > 0.
+    fn positive(&mut self, v: &Spanned<f64>, what: &str) -> Option<f64> {
+        let x = *v.get_ref();
+        if x.is_finite() && x > 0.0 {
+            Some(x)
+        } else {
+            self.err(format!("{what} must be a positive number, got {x}"), span(v));
+            None
+        }
+    }
+
+    /// A vector of exactly `dim` finite numbers (z = 0 in 2-D).
+    fn vector(&mut self, v: &Numbers, what: &str) -> Option<Vec3> {
+        let xs = v.get_ref();
+        if xs.len() != self.dim {
+            self.err(
+                format!("{what} needs {} components in a {}-D scene, got {}", self.dim, self.dim, xs.len()),
+                span(v),
+            );
+            return None;
+        }
+        if xs.iter().any(|x| !x.is_finite()) {
+            self.err(format!("{what} must be finite"), span(v));
+            return None;
+        }
+        Some(Vec3::new(xs[0], xs[1], if self.dim == 3 { xs[2] } else { 0.0 }))
+    }
+
+    fn region(&mut self, r: &Spanned<RegionSpec>) -> Option<(Vec3, Vec3)> {
+        let spec = r.get_ref();
+        let (lo, hi) = (self.vector(&spec.min, "region min"), self.vector(&spec.max, "region max"));
+        let (lo, hi) = (lo?, hi?);
+        if (0..self.dim).any(|a| hi[a] < lo[a]) {
+            self.err("region max must not be below min on any axis", span(r));
+            return None;
+        }
+        Some((lo, hi))
+    }
+
+    fn one_of<'n>(&mut self, v: &Spanned<String>, names: &[&'n str], what: &str) -> Option<&'n str> {
+        match names.iter().find(|n| **n == v.get_ref().as_str()) {
+            Some(n) => Some(*n),
+            None => {
+                self.err_help(
+                    format!("unknown {what} `{}`", v.get_ref()),
+                    span(v),
+                    format!("expected one of: {}", names.join(", ")),
+                );
+                None
+            }
+        }
+    }
+}
+
+fn settings(c: &mut Checker, s: &Spanned<SimulationSpec>) -> Option<Settings> {
+    let s = s.get_ref();
+    let dim = match &s.dimension {
+        None => 3,
+        Some(d) if *d.get_ref() == 2 || *d.get_ref() == 3 => *d.get_ref() as usize,
+        Some(d) => {
+            c.err(format!("dimension must be 2 or 3, got {}", d.get_ref()), span(d));
+            3
+        }
+    };
+    c.dim = dim;
+    let end_time = c.positive(&s.end_time, "end_time");
+    let output_interval = c.positive(&s.output_interval, "output_interval");
+    let series_interval = match &s.series_interval {
+        Some(v) => c.positive(v, "series_interval"),
+        None => output_interval,
+    };
+    if let (Some(e), Some(o)) = (end_time, output_interval) {
+        if o > e {
+            c.err(format!("output_interval ({o}) is longer than end_time ({e})"), span(&s.output_interval));
+        }
+        if e / o > 1e7 {
+            c.err(format!("{:.0} output frames requested; raise output_interval", e / o), span(&s.output_interval));
+        }
+    }
+    let courant = match &s.courant {
+        None => 0.3,
+        Some(v) => {
+            let x = *v.get_ref();
+            if !(x > 0.0 && x <= 1.0) {
+                c.err(format!("courant must be in (0, 1], got {x}"), span(v));
+            }
+            x
+        }
+    };
+    let max_dt = match &s.max_dt {
+        Some(v) => c.positive(v, "max_dt"),
+        None => match (output_interval, series_interval) {
+            (Some(o), Some(si)) => Some(o.min(si)),
+            _ => None,
+        },
+    };
+    let min_dt = match &s.min_dt {
+        Some(v) => c.positive(v, "min_dt"),
+        None => end_time.map(|e| e * 1e-12),
+    };
+    let policy = match &s.dt {
+        Some(v) => {
+            if s.courant.is_some() {
+                c.err("give either a fixed `dt` or a `courant` factor, not both", span(v));
+            }
+            c.positive(v, "dt").map(|dt| TimeStepPolicy::Fixed { dt })
+        }
+        None => Some(TimeStepPolicy::Adaptive { courant, max_dt: max_dt.unwrap_or(1.0), min_dt: min_dt.unwrap_or(0.0) }),
+    };
+    if let (Some(TimeStepPolicy::Fixed { dt }), Some(e)) = (&policy, end_time) {
+        if e / dt > 1e10 {
+            c.err(format!("a fixed dt of {dt:e} s means {:.1e} steps to end_time", e / dt), s.dt.as_ref().and_then(span));
+        }
+    }
+    let threads = match &s.threads {
+        None => 0,
+        Some(t) if (0..=4096).contains(t.get_ref()) => *t.get_ref() as usize,
+        Some(t) => {
+            c.err(format!("threads must be between 0 (all cores) and 4096, got {}", t.get_ref()), span(t));
+            0
+        }
+    };
+    let quality = match &s.quality {
+        None => Quality::Standard,
+        Some(q) => match c.one_of(q, &["draft", "standard", "fine"], "quality preset") {
+            Some("draft") => Quality::Draft,
+            Some("fine") => Quality::Fine,
+            _ => Quality::Standard,
+        },
+    };
+    let gravity = match &s.gravity {
+        None => Some(Vec3::zeros()),
+        Some(g) => c.vector(g, "gravity"),
+    };
+    let kernel = match &s.kernel {
+        None => KernelKind::CubicSpline,
+        Some(k) => c
+            .one_of(k, &["cubic_spline", "wendland_c2"], "kernel")
+            .and_then(KernelKind::from_name)
+            .unwrap_or(KernelKind::CubicSpline),
+    };
+    let smoothing_ratio = match &s.smoothing_ratio {
+        None => Some(1.3),
+        Some(v) => {
+            let x = *v.get_ref();
+            if !(0.5..=4.0).contains(&x) {
+                c.err(format!("smoothing_ratio (h / spacing) must be in [0.5, 4], got {x}"), span(v));
+                None
+            } else {
+                Some(x)
+            }
+        }
+    };
+    let max_particles = match &s.max_particles {
+        None => 50_000_000,
+        Some(v) if *v.get_ref() > 0 => *v.get_ref() as usize,
+        Some(v) => {
+            c.err("max_particles must be positive", span(v));
+            1
+        }
+    };
+    Some(Settings {
+        name: s.name.as_ref().map(|n| n.get_ref().clone()).unwrap_or_default(),
+        dim,
+        end_time: end_time?,
+        output_interval: output_interval?,
+        series_interval: series_interval?,
+        policy: policy?,
+        threads,
+        quality,
+        gravity: gravity?,
+        kernel,
+        smoothing_ratio: smoothing_ratio?,
+        max_particles,
+    })
+}
+
+fn shape(c: &mut Checker, s: &Spanned<ShapeSpec>) -> Option<Shape> {
+    let spec = s.get_ref();
+    let kind = c.one_of(&spec.kind, SHAPE_TYPES, "shape type")?;
+    let need = |c: &mut Checker, key: &str, present: bool| {
+        if !present {
+            c.err(format!("shape type `{kind}` needs the key `{key}`"), span(s));
+        }
+        present
+    };
+    // keys that this type does not use are refused, so a typo'd combination is not silently ignored
+    let used: &[&str] = match kind {
+        "box" => &["min", "max"],
+        "sphere" => &["center", "radius"],
+        "cylinder" => &["center", "radius", "axis", "length"],
+        "point" => &["position"],
+        _ => &["path"],
+    };
+    let present = [
+        ("min", spec.min.as_ref().map(|v| v.span())),
+        ("max", spec.max.as_ref().map(|v| v.span())),
+        ("center", spec.center.as_ref().map(|v| v.span())),
+        ("radius", spec.radius.as_ref().map(|v| v.span())),
+        ("axis", spec.axis.as_ref().map(|v| v.span())),
+        ("length", spec.length.as_ref().map(|v| v.span())),
+        ("position", spec.position.as_ref().map(|v| v.span())),
+        ("path", spec.path.as_ref().map(|v| v.span())),
+    ];
+    for (key, sp) in present {
+        if let Some(sp) = sp {
+            if !used.contains(&key) {
+                c.err(format!("shape type `{kind}` does not use `{key}`"), Some(sp));
+            }
+        }
+    }
+    match kind {
+        "box" => {
+            if !(need(c, "min", spec.min.is_some()) & need(c, "max", spec.max.is_some())) {
+                return None;
+            }
+            let min = c.vector(spec.min.as_ref()?, "min");
+            let max = c.vector(spec.max.as_ref()?, "max");
+            let (min, max) = (min?, max?);
+            if (0..c.dim).any(|a| max[a] <= min[a]) {
+                c.err("box max must exceed min on every axis", span(s));
+                return None;
+            }
+            Some(Shape::Box { min, max })
+        }
+        "sphere" => {
+            if !(need(c, "center", spec.center.is_some()) & need(c, "radius", spec.radius.is_some())) {
+                return None;
+            }
+            let center = c.vector(spec.center.as_ref()?, "center");
+            let radius = c.positive(spec.radius.as_ref()?, "radius");
+            Some(Shape::Sphere { center: center?, radius: radius? })
+        }
+        "cylinder" => {
+            if c.dim == 2 {
+                c.err("cylinders exist in 3-D scenes only (use a box in 2-D)", span(&spec.kind));
+                return None;
+            }
+            let ok = need(c, "center", spec.center.is_some())
+                & need(c, "radius", spec.radius.is_some())
+                & need(c, "axis", spec.axis.is_some())
+                & need(c, "length", spec.length.is_some());
+            if !ok {
+                return None;
+            }
+            let center = c.vector(spec.center.as_ref()?, "center");
+            let radius = c.positive(spec.radius.as_ref()?, "radius");
+            let length = c.positive(spec.length.as_ref()?, "length");
+            let axis = c.one_of(spec.axis.as_ref()?, &["x", "y", "z"], "axis").map(|a| match a {
+                "x" => 0,
+                "y" => 1,
+                _ => 2,
+            });
+            Some(Shape::Cylinder { center: center?, axis: axis?, radius: radius?, length: length? })
+        }
+        "point" => {
+            if !need(c, "position", spec.position.is_some()) {
+                return None;
+            }
+            Some(Shape::Point { position: c.vector(spec.position.as_ref()?, "position")? })
+        }
+        _ => {
+            if !need(c, "path", spec.path.is_some()) {
+                return None;
+            }
+            let p = spec.path.as_ref()?;
+            let path = c.dir.join(p.get_ref());
+            if !path.is_file() {
+                c.err(format!("point file `{}` not found", path.display()), span(p));
+                return None;
+            }
+            Some(Shape::File { path })
+        }
+    }
+}
+
+fn fix_mask(c: &mut Checker, fix: &Spanned<Vec<Spanned<String>>>) -> Option<[bool; 3]> {
+    let mut mask = [false; 3];
+    if fix.get_ref().is_empty() {
+        c.err("`fix` needs at least one of \"x\", \"y\", \"z\", \"all\"", span(fix));
+        return None;
+    }
+    for f in fix.get_ref() {
+        match c.one_of(f, &["x", "y", "z", "all"], "component")? {
+            "x" => mask[0] = true,
+            "y" => mask[1] = true,
+            "z" => mask[2] = true,
+            _ => mask = [true; 3],
+        }
+    }
+    if c.dim == 2 {
+        mask[2] = false;
+    }
+    Some(mask)
+}
+
+fn select(positions: &[Vec3], region: Option<(Vec3, Vec3)>, dim: usize) -> Selection {
+    match region {
+        None => Selection::All,
+        Some((lo, hi)) => Selection::Indices(
+            positions
+                .iter()
+                .enumerate()
+                .filter(|(_, p)| (0..dim).all(|a| p[a] >= lo[a] && p[a] <= hi[a]))
+                .map(|(i, _)| i as u32)
+                .collect(),
+        ),
+    }
+}
+
+/// Checks everything and builds the scene. Nothing is written anywhere.
+pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, ScenarioError> {
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+    let mut c = Checker { diags: Vec::new(), dim: 3, dir: &dir };
+    let fail = |c: Checker| ScenarioError::new(path, text, c.diags);
+
+    let settings = settings(&mut c, &spec.simulation);
+
+    // materials
+    let mut materials: Vec<(String, f64)> = Vec::new();
+    for m in &spec.material {
+        let m = m.get_ref();
+        if materials.iter().any(|(n, _)| n == m.name.get_ref()) {
+            c.err(format!("material `{}` is defined twice", m.name.get_ref()), span(&m.name));
+        }
+        let d = c.positive(&m.density, "density").unwrap_or(1.0);
+        materials.push((m.name.get_ref().clone(), d));
+    }
+
+    if spec.body.is_empty() {
+        c.err_help("the scenario has no body", span(&spec.simulation), "add a [[body]] table");
+    }
+    let Some(settings) = settings else { return Err(fail(c)) };
+    let dim = settings.dim;
+
+    // bodies
+    let mut world = World::new(dim);
+    let mut stages_bc: Vec<Box<dyn Stage>> = Vec::new();
+    let mut total = 0usize;
+    for b in &spec.body {
+        let bs = b.get_ref();
+        let name = bs.name.get_ref().clone();
+        if name.is_empty() || name.contains('/') {
+            c.err("body names must be non-empty and contain no `/`", span(&bs.name));
+        }
+        if world.body_id(&name).is_some() {
+            c.err(format!("body `{name}` is defined twice"), span(&bs.name));
+            continue;
+        }
+        let kind_names: Vec<&str> = BodyKind::ALL.iter().map(|k| k.name()).collect();
+        let kind = c.one_of(&bs.kind, &kind_names, "body kind").and_then(BodyKind::from_name);
+        if let Some(k) = kind {
+            if !IMPLEMENTED_KINDS.contains(&k) {
+                c.err_help(
+                    format!("body kind `{}` is not available in this version of fissure", k.name()),
+                    span(&bs.kind),
+                    "available kinds: particles",
+                );
+            }
+        }
+        let density = match materials.iter().find(|(n, _)| n == bs.material.get_ref()) {
+            Some((_, d)) => Some(*d),
+            None => {
+                let known: Vec<&str> = materials.iter().map(|(n, _)| n.as_str()).collect();
+                c.err_help(
+                    format!("no [[material]] named `{}`", bs.material.get_ref()),
+                    span(&bs.material),
+                    if known.is_empty() { "no materials are defined".to_string() } else { format!("defined materials: {}", known.join(", ")) },
+                );
+                None
+            }
+        };
+        let spacing = c.positive(&bs.spacing, "spacing").map(|s| s * settings.quality.spacing_factor());
+        let shape = shape(&mut c, &bs.shape);
+        let velocity = match &bs.velocity {
+            Some(v) => c.vector(v, "velocity"),
+            None => Some(Vec3::zeros()),
+        };
+        let (Some(kind), Some(density), Some(spacing), Some(shape), Some(velocity)) = (kind, density, spacing, shape, velocity)
+        else {
+            continue;
+        };
+        let estimate = shape.estimate(spacing, dim);
+        if estimate + total as f64 > settings.max_particles as f64 {
+            c.err_help(
+                format!("this spacing would generate about {estimate:.2e} particles, beyond max_particles = {}", settings.max_particles),
+                span(&bs.spacing),
+                "raise the spacing, or raise [simulation] max_particles if the machine has the memory",
+            );
+            continue;
+        }
+        let (positions, volume) = match shape.generate(spacing, dim) {
+            Ok(p) => p,
+            Err(e) => {
+                c.err(e, span(&bs.shape));
+                continue;
+            }
+        };
+        if positions.is_empty() {
+            c.err_help(
+                format!("body `{name}` generates no particles at spacing {spacing}"),
+                span(&bs.shape),
+                "the shape is smaller than half a spacing along some axis",
+            );
+            continue;
+        }
+        total += positions.len();
+        let mut particles = ParticleSet::new(positions, volume, density);
+        particles.velocity.iter_mut().for_each(|v| *v = velocity);
+        let mut body = Body::new(name, kind, particles, spacing);
+        body.smoothing_length = settings.smoothing_ratio * spacing;
+        body.fixed = bs.fixed;
+        let id = world.bodies.len();
+        for bc in &bs.boundary {
+            let bcs = bc.get_ref();
+            let region = match &bcs.region {
+                Some(r) => match c.region(r) {
+                    Some(r) => Some(r),
+                    None => continue,
+                },
+                None => None,
+            };
+            let mask = fix_mask(&mut c, &bcs.fix);
+            let vel = match &bcs.velocity {
+                Some(v) => c.vector(v, "velocity"),
+                None => Some(Vec3::zeros()),
+            };
+            let (Some(mask), Some(vel)) = (mask, vel) else { continue };
+            let selection = select(&body.particles.position, region, dim);
+            if selection.count(body.particles.len()) == 0 {
+                c.err("this boundary region contains no particle of the body", bcs.region.as_ref().and_then(span));
+                continue;
+            }
+            stages_bc.push(Box::new(FixedComponents { body: id, selection, mask, velocity: vel }));
+        }
+        world.bodies.push(body);
+    }
+
+    let moving: Vec<usize> = (0..world.bodies.len()).filter(|&b| !world.bodies[b].fixed).collect();
+    let body_ref = |c: &mut Checker, world: &World, n: &Spanned<String>| -> Option<usize> {
+        let id = world.body_id(n.get_ref());
+        if id.is_none() {
+            let known: Vec<&str> = world.bodies.iter().map(|b| b.name.as_str()).collect();
+            c.err_help(format!("no body named `{}`", n.get_ref()), span(n), format!("bodies: {}", known.join(", ")));
+        }
+        id
+    };
+
+    // stages: loads and gravity first, then contacts, boundary conditions last
+    let mut stages: Vec<Box<dyn Stage>> = Vec::new();
+    if settings.gravity.norm() > 0.0 && !moving.is_empty() {
+        stages.push(Box::new(Gravity::new(settings.gravity, moving.clone())));
+    }
+    for (k, l) in spec.load.iter().enumerate() {
+        let ls = l.get_ref();
+        let body = body_ref(&mut c, &world, &ls.body);
+        let kind = c.one_of(&ls.kind, &["acceleration", "force"], "load kind");
+        let value = c.vector(&ls.value, "value");
+        let region = ls.region.as_ref().and_then(|r| c.region(r));
+        let ramp = match ls.ramp.as_ref().map(|r| c.one_of(r, &["step", "linear", "smooth"], "ramp")) {
+            None | Some(Some("step")) => Some(Ramp::Step),
+            Some(None) => None,
+            Some(Some(shape)) => match &ls.ramp_time {
+                None => {
+                    c.err(format!("a `{shape}` ramp needs `ramp_time`"), ls.ramp.as_ref().and_then(span));
+                    None
+                }
+                Some(t) => c.positive(t, "ramp_time").map(|duration| {
+                    if shape == "linear" {
+                        Ramp::Linear { duration }
+                    } else {
+                        Ramp::Smooth { duration }
+                    }
+                }),
+            },
+        };
+        let (Some(body), Some(kind), Some(value), Some(ramp)) = (body, kind, value, ramp) else { continue };
+        if ls.region.is_some() && region.is_none() {
+            continue;
+        }
+        let selection = select(&world.bodies[body].particles.position, region, dim);
+        if selection.count(world.bodies[body].particles.len()) == 0 {
+            c.err("this load's region contains no particle of the body", ls.region.as_ref().and_then(span));
+            continue;
+        }
+        let kind = if kind == "force" { LoadKind::TotalForce(value) } else { LoadKind::Acceleration(value) };
+        let name = ls.name.as_ref().map(|n| n.get_ref().clone()).unwrap_or_else(|| format!("load[{k}]"));
+        stages.push(Box::new(Load::new(name, body, selection, kind, ramp)));
+    }
+    for (k, p) in spec.plane.iter().enumerate() {
+        let ps = p.get_ref();
+        let point = c.vector(&ps.point, "point");
+        let normal = c.vector(&ps.normal, "normal");
+        if let Some(n) = normal {
+            if n.norm() == 0.0 {
+                c.err("normal must not be zero", span(&ps.normal));
+            }
+        }
+        let e = match &ps.restitution {
+            None => Some(1.0),
+            Some(v) if (0.0..=1.0).contains(v.get_ref()) => Some(*v.get_ref()),
+            Some(v) => {
+                c.err(format!("restitution must be in [0, 1], got {}", v.get_ref()), span(v));
+                None
+            }
+        };
+        let bodies = match &ps.bodies {
+            None => Some(moving.clone()),
+            Some(list) => list.get_ref().iter().map(|n| body_ref(&mut c, &world, n)).collect::<Option<Vec<_>>>(),
+        };
+        let (Some(point), Some(normal), Some(e), Some(bodies)) = (point, normal, e, bodies) else { continue };
+        if normal.norm() == 0.0 {
+            continue;
+        }
+        let name = ps.name.as_ref().map(|n| n.get_ref().clone()).unwrap_or_else(|| format!("plane[{k}]"));
+        stages.push(Box::new(Plane::new(name, point, normal, e, bodies)));
+    }
+    stages.extend(stages_bc);
+
+    // probes
+    let kernel = Kernel::new(settings.kernel, dim);
+    let mut probes: Vec<Probe> = Vec::new();
+    for p in &spec.probe {
+        let ps = p.get_ref();
+        if probes.iter().any(|q| q.name == *ps.name.get_ref()) || ["energy", "mass", "timestep"].contains(&ps.name.get_ref().as_str()) {
+            c.err(format!("probe name `{}` is already used (energy, mass and timestep are reserved)", ps.name.get_ref()), span(&ps.name));
+            continue;
+        }
+        let Some(body) = body_ref(&mut c, &world, &ps.body) else { continue };
+        let Some(kind) = c.one_of(&ps.kind, &["particle", "point", "line", "region"], "probe kind") else { continue };
+        let fields: Vec<&str> = world.bodies[body].fields().iter().map(|(n, _)| *n).collect();
+        let (qname, component) = match ps.quantity.get_ref().split_once('.') {
+            Some((f, comp)) => (f.to_string(), Some(comp.to_string())),
+            None => (ps.quantity.get_ref().clone(), None),
+        };
+        let is_count = qname == "count" && kind == "region";
+        if !is_count && !fields.contains(&qname.as_str()) {
+            c.err_help(
+                format!("body `{}` has no field `{qname}`", ps.body.get_ref()),
+                span(&ps.quantity),
+                format!("fields: {}{}", fields.join(", "), if kind == "region" { ", count" } else { "" }),
+            );
+            continue;
+        }
+        let comp = match component.as_deref() {
+            None => None,
+            Some("x") => Some(0),
+            Some("y") => Some(1),
+            Some("z") => Some(2),
+            Some("norm") => Some(3),
+            Some(other) => {
+                c.err_help(format!("unknown component `{other}`"), span(&ps.quantity), "use .x, .y, .z or .norm");
+                continue;
+            }
+        };
+        let pkind = match kind {
+            "particle" => {
+                let Some(i) = &ps.index else {
+                    c.err("a particle probe needs `index`", span(p));
+                    continue;
+                };
+                let n = world.bodies[body].particles.len() as i64;
+                if !(0..n).contains(i.get_ref()) {
+                    c.err(format!("index {} is out of range: body `{}` has {n} particles", i.get_ref(), ps.body.get_ref()), span(i));
+                    continue;
+                }
+                ProbeKind::Particle { index: *i.get_ref() as usize }
+            }
+            "point" => {
+                let Some(pt) = &ps.point else {
+                    c.err("a point probe needs `point`", span(p));
+                    continue;
+                };
+                let Some(point) = c.vector(pt, "point") else { continue };
+                ProbeKind::Point { point }
+            }
+            "line" => {
+                let (Some(a), Some(b)) = (&ps.start, &ps.end) else {
+                    c.err("a line probe needs `start` and `end`", span(p));
+                    continue;
+                };
+                let (a, b) = (c.vector(a, "start"), c.vector(b, "end"));
+                let samples = match &ps.samples {
+                    None => 11,
+                    Some(s) if (2..=100_000).contains(s.get_ref()) => *s.get_ref() as usize,
+                    Some(s) => {
+                        c.err("samples must be between 2 and 100000", span(s));
+                        continue;
+                    }
+                };
+                let (Some(a), Some(b)) = (a, b) else { continue };
+                ProbeKind::Line { start: a, end: b, samples }
+            }
+            _ => {
+                let Some(r) = &ps.region else {
+                    c.err("a region probe needs `region`", span(p));
+                    continue;
+                };
+                let Some((lo, hi)) = c.region(r) else { continue };
+                let reduce = match ps.reduce.as_ref().map(|r| c.one_of(r, &["sum", "mean", "min", "max"], "reduction")) {
+                    None => Reduction::Mean,
+                    Some(Some("sum")) => Reduction::Sum,
+                    Some(Some("mean")) => Reduction::Mean,
+                    Some(Some("min")) => Reduction::Min,
+                    Some(Some("max")) => Reduction::Max,
+                    _ => continue,
+                };
+                ProbeKind::Region { min: lo, max: hi, reduce }
+            }
+        };
+        let unused: Vec<(&str, bool)> = vec![
+            ("index", ps.index.is_some() && kind != "particle"),
+            ("point", ps.point.is_some() && kind != "point"),
+            ("start", ps.start.is_some() && kind != "line"),
+            ("end", ps.end.is_some() && kind != "line"),
+            ("samples", ps.samples.is_some() && kind != "line"),
+            ("region", ps.region.is_some() && kind != "region"),
+            ("reduce", ps.reduce.is_some() && kind != "region"),
+        ];
+        for (key, bad) in unused {
+            if bad {
+                c.err(format!("a `{kind}` probe does not use `{key}`"), span(p));
+            }
+        }
+        let vector_field = !is_count && world.bodies[body].fields().iter().any(|(n, f)| *n == qname && f.components() == 3);
+        if kind == "line" && vector_field && comp.is_none() {
+            c.err_help("a line probe samples a scalar", span(&ps.quantity), format!("use {qname}.x, {qname}.y, {qname}.z or {qname}.norm"));
+            continue;
+        }
+        let component = if vector_field { comp } else {
+            if comp.is_some() {
+                c.err(format!("`{qname}` is a scalar field and has no components"), span(&ps.quantity));
+                continue;
+            }
+            None
+        };
+        probes.push(Probe::new(ps.name.get_ref().clone(), body, qname, vector_field, component, pkind, dim));
+    }
+
+    if !c.diags.is_empty() {
+        return Err(fail(c));
+    }
+    let schedule = Schedule::new(stages, settings.policy);
+    Ok(Scene::new(settings, world, schedule, probes, kernel, text.to_string(), path.to_path_buf()))
+}

@@ -1,0 +1,32 @@
+//! Scenes from TOML: parse, check, and build a [`crate::scene::Scene`].
+//!
+//! [`load_file`] and [`load_str`] are the one scene loader of fissure (the CLI and the Python module both use
+//! it). Every error is a [`ScenarioError`] rendered cargo-style with file, line, column and key; all checks
+//! run before any output file is created.
+
+pub mod build;
+pub mod diag;
+pub mod schema;
+pub mod shapes;
+
+pub use build::{Quality, Settings};
+pub use diag::{Diagnostic, Location, ScenarioError};
+
+use crate::scene::Scene;
+use std::path::Path;
+
+/// Reads, checks and builds the scenario in `path`.
+pub fn load_file(path: &Path) -> Result<Scene, ScenarioError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| ScenarioError::whole_file(path, format!("cannot read scenario file: {e}")))?;
+    load_str(&text, path)
+}
+
+/// Checks and builds a scenario given as TOML text; `path` names it in messages and anchors relative paths.
+pub fn load_str(text: &str, path: &Path) -> Result<Scene, ScenarioError> {
+    let spec: schema::ScenarioSpec = toml::from_str(text).map_err(|e| {
+        let message = e.message().to_string();
+        ScenarioError::new(path, text, vec![Diagnostic::new(message, e.span())])
+    })?;
+    build::build(spec, text, path)
+}

@@ -1,0 +1,136 @@
+//! The scenario file's schema, as serde structs. Every table denies unknown keys; values that are checked
+//! after parsing keep their source span (`Spanned`) so errors can point at them. The meaning, units and
+//! defaults of every key are documented in `docs/scenarios.md`.
+
+use serde::Deserialize;
+use toml::Spanned;
+
+/// A list of numbers (a 2- or 3-vector, a box corner…), with its span.
+pub type Numbers = Spanned<Vec<f64>>;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioSpec {
+    pub simulation: Spanned<SimulationSpec>,
+    #[serde(default)]
+    pub material: Vec<Spanned<MaterialSpec>>,
+    #[serde(default)]
+    pub body: Vec<Spanned<BodySpec>>,
+    #[serde(default)]
+    pub plane: Vec<Spanned<PlaneSpec>>,
+    #[serde(default)]
+    pub load: Vec<Spanned<LoadSpec>>,
+    #[serde(default)]
+    pub probe: Vec<Spanned<ProbeSpec>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationSpec {
+    pub name: Option<Spanned<String>>,
+    pub dimension: Option<Spanned<i64>>,
+    pub end_time: Spanned<f64>,
+    pub output_interval: Spanned<f64>,
+    pub series_interval: Option<Spanned<f64>>,
+    pub courant: Option<Spanned<f64>>,
+    pub dt: Option<Spanned<f64>>,
+    pub max_dt: Option<Spanned<f64>>,
+    pub min_dt: Option<Spanned<f64>>,
+    pub threads: Option<Spanned<i64>>,
+    pub quality: Option<Spanned<String>>,
+    pub gravity: Option<Numbers>,
+    pub kernel: Option<Spanned<String>>,
+    pub smoothing_ratio: Option<Spanned<f64>>,
+    pub max_particles: Option<Spanned<i64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialSpec {
+    pub name: Spanned<String>,
+    pub density: Spanned<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodySpec {
+    pub name: Spanned<String>,
+    pub kind: Spanned<String>,
+    pub material: Spanned<String>,
+    pub spacing: Spanned<f64>,
+    pub shape: Spanned<ShapeSpec>,
+    pub velocity: Option<Numbers>,
+    #[serde(default)]
+    pub fixed: bool,
+    #[serde(default)]
+    pub boundary: Vec<Spanned<BoundarySpec>>,
+}
+
+/// One shape generator. Which keys are required depends on `type` (checked after parsing).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShapeSpec {
+    #[serde(rename = "type")]
+    pub kind: Spanned<String>,
+    pub min: Option<Numbers>,
+    pub max: Option<Numbers>,
+    pub center: Option<Numbers>,
+    pub radius: Option<Spanned<f64>>,
+    pub axis: Option<Spanned<String>>,
+    pub length: Option<Spanned<f64>>,
+    pub position: Option<Numbers>,
+    pub path: Option<Spanned<String>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RegionSpec {
+    pub min: Numbers,
+    pub max: Numbers,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoundarySpec {
+    pub region: Option<Spanned<RegionSpec>>,
+    pub fix: Spanned<Vec<Spanned<String>>>,
+    pub velocity: Option<Numbers>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlaneSpec {
+    pub name: Option<Spanned<String>>,
+    pub point: Numbers,
+    pub normal: Numbers,
+    pub restitution: Option<Spanned<f64>>,
+    pub bodies: Option<Spanned<Vec<Spanned<String>>>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoadSpec {
+    pub name: Option<Spanned<String>>,
+    pub body: Spanned<String>,
+    pub kind: Spanned<String>,
+    pub value: Numbers,
+    pub region: Option<Spanned<RegionSpec>>,
+    pub ramp: Option<Spanned<String>>,
+    pub ramp_time: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProbeSpec {
+    pub name: Spanned<String>,
+    pub body: Spanned<String>,
+    pub kind: Spanned<String>,
+    pub quantity: Spanned<String>,
+    pub index: Option<Spanned<i64>>,
+    pub point: Option<Numbers>,
+    pub start: Option<Numbers>,
+    pub end: Option<Numbers>,
+    pub samples: Option<Spanned<i64>>,
+    pub region: Option<Spanned<RegionSpec>>,
+    pub reduce: Option<Spanned<String>>,
+}

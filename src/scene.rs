@@ -1,0 +1,90 @@
+//! A runnable scene: checked settings, the world (bodies and their shared grid), the schedule of stages the
+//! bodies need, and the probes. Built only by the scenario loader ([`crate::scenario`]).
+
+use crate::probe::Probe;
+use crate::scenario::Settings;
+use sph_core::grid::{GridConfig, NeighborGrid};
+use sph_core::kernel::Kernel;
+use sph_core::schedule::{Energies, Schedule};
+use sph_core::stage::SimError;
+use sph_core::world::World;
+use std::path::PathBuf;
+
+pub struct Scene {
+    pub settings: Settings,
+    pub world: World,
+    pub schedule: Schedule,
+    pub probes: Vec<Probe>,
+    pub kernel: Kernel,
+    /// The scenario's TOML text and where it came from.
+    pub source_text: String,
+    pub source_path: PathBuf,
+}
+
+impl Scene {
+    pub(crate) fn new(
+        settings: Settings,
+        mut world: World,
+        schedule: Schedule,
+        probes: Vec<Probe>,
+        kernel: Kernel,
+        source_text: String,
+        source_path: PathBuf,
+    ) -> Self {
+        if schedule.needs_grid() {
+            // one grid for the whole scene, over the bodies some stage needs, sized for the widest kernel
+            let mut ids: Vec<usize> = schedule.stages().iter().flat_map(|s| s.neighbour_bodies()).collect();
+            ids.sort_unstable();
+            ids.dedup();
+            let radius = ids.iter().map(|&b| kernel.radius(world.bodies[b].smoothing_length)).fold(0.0, f64::max);
+            let config = GridConfig { radius, dim: world.dim, domain: None, periodic: [false; 3] };
+            world.grid = NeighborGrid::new(config).ok();
+            world.grid_bodies = ids;
+        }
+        Self { settings, world, schedule, probes, kernel, source_text, source_path }
+    }
+
+    pub fn time(&self) -> f64 {
+        self.world.time
+    }
+
+    /// Evaluates the initial accelerations (done by the first step otherwise).
+    pub fn init(&mut self) -> Result<(), SimError> {
+        self.schedule.init(&mut self.world)
+    }
+
+    /// One step of the policy's size, but never past `until`. Returns the step taken.
+    pub fn step_until(&mut self, until: f64) -> Result<f64, SimError> {
+        let (stable, _) = self.schedule.next_dt(&self.world)?;
+        let remaining = until - self.world.time;
+        // split what is left before `until` into equal steps no longer than the stable one
+        let n = (remaining / stable - 1e-9).ceil().max(1.0);
+        let dt = if remaining <= stable { remaining } else { remaining / n };
+        self.schedule.step(&mut self.world, dt)?;
+        if (self.world.time - until).abs() <= 1e-6 * dt {
+            self.world.time = until;
+        }
+        Ok(dt)
+    }
+
+    /// One step (of the policy's size, bounded by the end time).
+    pub fn step(&mut self) -> Result<f64, SimError> {
+        self.step_until(self.settings.end_time.max(self.world.time + f64::MIN_POSITIVE))
+    }
+
+    pub fn energies(&self) -> Energies {
+        self.schedule.energies(&self.world)
+    }
+
+    /// Series that every run writes, beside the probes: name and columns.
+    pub fn global_series(&self) -> Vec<(String, Vec<String>)> {
+        let energy = ["time", "kinetic", "internal", "dissipated", "external_work", "balance_error"];
+        let mut mass = vec!["time".to_string()];
+        mass.extend(self.world.bodies.iter().map(|b| b.name.clone()));
+        vec![
+            ("energy".into(), energy.iter().map(|s| s.to_string()).collect()),
+            ("mass".into(), mass),
+            ("timestep".into(), vec!["time".into(), "dt".into(), "steps".into()]),
+        ]
+    }
+}
