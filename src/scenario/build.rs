@@ -520,10 +520,12 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
         world.bodies.push(body);
     }
 
+    // names of bodies that were declared but failed their checks: references to them are not errors again
+    let declared: Vec<String> = spec.body.iter().map(|b| b.get_ref().name.get_ref().clone()).collect();
     let moving: Vec<usize> = (0..world.bodies.len()).filter(|&b| !world.bodies[b].fixed).collect();
     let body_ref = |c: &mut Checker, world: &World, n: &Spanned<String>| -> Option<usize> {
         let id = world.body_id(n.get_ref());
-        if id.is_none() {
+        if id.is_none() && !declared.contains(n.get_ref()) {
             let known: Vec<&str> = world.bodies.iter().map(|b| b.name.as_str()).collect();
             c.err_help(format!("no body named `{}`", n.get_ref()), span(n), format!("bodies: {}", known.join(", ")));
         }

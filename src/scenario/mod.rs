@@ -26,7 +26,20 @@ pub fn load_file(path: &Path) -> Result<Scene, ScenarioError> {
 pub fn load_str(text: &str, path: &Path) -> Result<Scene, ScenarioError> {
     let spec: schema::ScenarioSpec = toml::from_str(text).map_err(|e| {
         let message = e.message().to_string();
-        ScenarioError::new(path, text, vec![Diagnostic::new(message, e.span())])
+        let mut d = Diagnostic::new(message.clone(), e.span());
+        // serde names an unknown key in its message; inside inline tables the span covers the whole table
+        if let (Some(span), Some(unknown)) = (e.span(), unknown_field(&message)) {
+            let at = diag::key_path_at(text, span.start);
+            let last = at.rsplit('.').next().unwrap_or("");
+            d = d.with_key(if last == unknown || at.is_empty() { if at.is_empty() { unknown.to_string() } else { at } } else { format!("{at}.{unknown}") });
+        }
+        ScenarioError::new(path, text, vec![d])
     })?;
     build::build(spec, text, path)
+}
+
+/// The key in a serde "unknown field `x`, expected …" message.
+fn unknown_field(message: &str) -> Option<&str> {
+    let rest = message.strip_prefix("unknown field `")?;
+    rest.split('`').next()
 }

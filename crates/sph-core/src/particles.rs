@@ -105,8 +105,9 @@ impl ParticleSet {
     pub fn first_non_finite(&self) -> Option<(usize, &'static str)> {
         use rayon::prelude::*;
         let bad = |v: &Vec3| !(v.x.is_finite() && v.y.is_finite() && v.z.is_finite());
+        // causes first: a bad acceleration makes a bad velocity, which makes a bad position
         let fields: [(&'static str, &[Vec3]); 3] =
-            [("position", &self.position), ("velocity", &self.velocity), ("acceleration", &self.acceleration)];
+            [("acceleration", &self.acceleration), ("velocity", &self.velocity), ("position", &self.position)];
         fields
             .iter()
             .filter_map(|(name, f)| f.par_iter().position_first(bad).map(|i| (i, *name)))

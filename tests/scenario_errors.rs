@@ -1,0 +1,149 @@
+//! Every kind of bad scenario is refused before anything is written, with a message that names the file,
+//! the line and column, and the key.
+
+mod common;
+use std::path::Path;
+
+const GOOD: &str = r#"[simulation]
+end_time = 0.1
+output_interval = 0.05
+gravity = [0.0, 0.0, -9.81]
+
+[[material]]
+name = "m"
+density = 1000.0
+
+[[body]]
+name = "b"
+kind = "particles"
+material = "m"
+spacing = 0.1
+shape = { type = "box", min = [0.0, 0.0, 0.0], max = [0.3, 0.3, 0.3] }
+
+[[probe]]
+name = "p"
+body = "b"
+kind = "particle"
+index = 0
+quantity = "velocity.z"
+"#;
+
+/// Replaces `from` by `to` in the good scenario, loads it, and returns the error text and first location.
+fn broken(from: &str, to: &str) -> (String, usize, usize, String) {
+    assert!(GOOD.contains(from), "test setup: `{from}` not in the scenario");
+    let text = GOOD.replacen(from, to, 1);
+    let err = match fissure::scenario::load_str(&text, Path::new("bad.toml")) {
+        Ok(_) => panic!("scenario with `{to}` was accepted"),
+        Err(e) => e,
+    };
+    let loc = err.locations()[0].clone().expect("error has a location");
+    (err.to_string(), loc.line, loc.column, loc.key)
+}
+
+#[test]
+fn the_good_scenario_loads() {
+    common::scene(GOOD);
+}
+
+#[test]
+fn syntax_error() {
+    let (msg, line, _, key) = broken("density = 1000.0", "density = 1000.0.0");
+    assert_eq!(line, 8, "{msg}");
+    assert_eq!(key, "material[0].density");
+    assert!(msg.contains("bad.toml:8:"), "{msg}");
+}
+
+#[test]
+fn unknown_key() {
+    let (msg, line, col, key) = broken("spacing = 0.1", "spaceing = 0.1");
+    assert_eq!((line, col), (14, 1), "{msg}");
+    assert_eq!(key, "body[0].spaceing");
+    assert!(msg.contains("unknown field `spaceing`"), "{msg}");
+    assert!(msg.contains("14 | spaceing = 0.1"), "{msg}");
+}
+
+#[test]
+fn unknown_key_in_inline_table() {
+    let (msg, line, _, key) = broken("max = [0.3", "maxx = [0.3");
+    assert_eq!(line, 15, "{msg}");
+    assert_eq!(key, "body[0].shape.maxx", "{msg}");
+}
+
+#[test]
+fn wrong_type() {
+    let (msg, line, _, key) = broken("end_time = 0.1", "end_time = \"soon\"");
+    assert_eq!(line, 2);
+    assert_eq!(key, "simulation.end_time");
+    assert!(msg.contains("invalid type"), "{msg}");
+}
+
+#[test]
+fn out_of_range_values() {
+    let (msg, line, col, key) = broken("spacing = 0.1", "spacing = -0.1");
+    assert_eq!((line, col, key.as_str()), (14, 11, "body[0].spacing"), "{msg}");
+    assert!(msg.contains("positive"), "{msg}");
+    let (msg, _, _, key) = broken("output_interval = 0.05", "output_interval = 0.05\ncourant = 1.5");
+    assert_eq!(key, "simulation.courant", "{msg}");
+    let (msg, _, _, key) = broken("gravity = [0.0, 0.0, -9.81]", "gravity = [0.0, -9.81]");
+    assert_eq!(key, "simulation.gravity", "{msg}");
+    assert!(msg.contains("3 components"), "{msg}");
+}
+
+#[test]
+fn unknown_material_and_body_references() {
+    let (msg, line, col, key) = broken("material = \"m\"", "material = \"steel\"");
+    assert_eq!((line, col, key.as_str()), (13, 12, "body[0].material"), "{msg}");
+    assert!(msg.contains("no [[material]] named `steel`"), "{msg}");
+    assert!(msg.contains("defined materials: m"), "{msg}");
+    let (msg, line, _, key) = broken("body = \"b\"", "body = \"c\"");
+    assert_eq!((line, key.as_str()), (19, "probe[0].body"), "{msg}");
+    let (msg, _, _, key) = broken("quantity = \"velocity.z\"", "quantity = \"pressure\"");
+    assert_eq!(key, "probe[0].quantity", "{msg}");
+}
+
+#[test]
+fn body_with_zero_particles() {
+    let (msg, line, _, key) = broken("max = [0.3, 0.3, 0.3]", "max = [0.3, 0.3, 0.04]");
+    assert_eq!((line, key.as_str()), (15, "body[0].shape"), "{msg}");
+    assert!(msg.contains("generates no particles"), "{msg}");
+}
+
+#[test]
+fn absurd_resolution_is_refused_before_allocating() {
+    let (msg, _, _, key) = broken("spacing = 0.1", "spacing = 1e-5");
+    assert_eq!(key, "body[0].spacing", "{msg}");
+    assert!(msg.contains("max_particles"), "{msg}");
+}
+
+#[test]
+fn unimplemented_kind_says_so() {
+    let (msg, _, _, key) = broken("kind = \"particles\"", "kind = \"shell\"");
+    assert_eq!(key, "body[0].kind");
+    assert!(msg.contains("not available in this version"), "{msg}");
+}
+
+#[test]
+fn all_problems_are_reported_at_once() {
+    let text = GOOD.replacen("spacing = 0.1", "spacing = 0.0", 1).replacen("material = \"m\"", "material = \"x\"", 1);
+    let err = fissure::scenario::load_str(&text, Path::new("bad.toml")).err().unwrap();
+    assert_eq!(err.diagnostics.len(), 2, "{err}");
+}
+
+#[test]
+fn cli_refuses_bad_scenarios_without_touching_existing_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let scen = dir.path().join("bad.toml");
+    std::fs::write(&scen, GOOD.replacen("material = \"m\"", "material = \"steel\"", 1)).unwrap();
+    let out = dir.path().join("result.h5");
+    std::fs::write(&out, b"an earlier result").unwrap();
+    let exe = env!("CARGO_BIN_EXE_fissure");
+    for args in [vec!["run", scen.to_str().unwrap(), "-o", out.to_str().unwrap(), "-q"], vec!["check", scen.to_str().unwrap()]] {
+        let o = std::process::Command::new(exe).args(&args).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains("bad.toml:13:12"), "{err}");
+        assert!(err.contains("`body[0].material`"), "{err}");
+    }
+    assert_eq!(std::fs::read(&out).unwrap(), b"an earlier result");
+    assert!(!dir.path().join("result.xmf").exists());
+}
