@@ -7,7 +7,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "fissure", version, about = "SPH solver for fluid-filled thin shells: impact, tearing, leaks")]
+#[command(
+    name = "fissure",
+    version,
+    about = "SPH solver for fluid-filled thin shells: impact, tearing, leaks"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -38,25 +42,49 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Run { scenario, output, threads, quiet } => {
+        Command::Run {
+            scenario,
+            output,
+            threads,
+            quiet,
+        } => {
             let mut scene = match scenario::load_file(&scenario) {
                 Ok(s) => s,
                 Err(e) => return scenario_error(e),
             };
             let output = output.unwrap_or_else(|| {
-                let stem = scenario.file_stem().map(|s| s.to_os_string()).unwrap_or_else(|| "out".into());
+                let stem = scenario
+                    .file_stem()
+                    .map(|s| s.to_os_string())
+                    .unwrap_or_else(|| "out".into());
                 PathBuf::from(stem).with_extension("h5")
             });
-            let progress = if quiet { Progress::Quiet } else { Progress::Auto };
-            let opts = RunOptions { output, threads, progress };
+            let progress = if quiet {
+                Progress::Quiet
+            } else {
+                Progress::Auto
+            };
+            let opts = RunOptions {
+                output,
+                threads,
+                progress,
+            };
             match fissure::run::run(&mut scene, &opts) {
                 Ok(summary) => {
                     println!("{summary}");
                     ExitCode::SUCCESS
                 }
-                Err(RunError::Simulation { error, time, output, summary }) => {
+                Err(RunError::Simulation {
+                    error,
+                    time,
+                    output,
+                    summary,
+                }) => {
                     eprintln!("error: the run failed: {error}");
-                    eprintln!("  results up to t = {time:.6e} s are in {} (marked failed)", output.display());
+                    eprintln!(
+                        "  results up to t = {time:.6e} s are in {} (marked failed)",
+                        output.display()
+                    );
                     println!("{summary}");
                     ExitCode::from(1)
                 }
@@ -69,9 +97,20 @@ fn main() -> ExitCode {
         Command::Check { scenario } => match scenario::load_file(&scenario) {
             Ok(scene) => {
                 println!("{}: ok", scenario.display());
-                println!("  {}-D, end time {} s, dt policy: {}", scene.settings.dim, scene.settings.end_time, scene.schedule.policy().describe());
+                println!(
+                    "  {}-D, end time {} s, dt policy: {}",
+                    scene.settings.dim,
+                    scene.settings.end_time,
+                    scene.schedule.policy().describe()
+                );
                 for b in &scene.world.bodies {
-                    println!("  body `{}` ({}): {} particles, spacing {} m", b.name, b.kind.name(), b.particles.len(), b.spacing);
+                    println!(
+                        "  body `{}` ({}): {} particles, spacing {} m",
+                        b.name,
+                        b.kind.name(),
+                        b.particles.len(),
+                        b.spacing
+                    );
                 }
                 println!("  stages: {}", scene.schedule.stage_names().join(", "));
                 if !scene.probes.is_empty() {
@@ -98,6 +137,14 @@ fn main() -> ExitCode {
 fn scenario_error(e: scenario::ScenarioError) -> ExitCode {
     eprintln!("{e}");
     let n = e.diagnostics.len();
-    eprintln!("error: {} in {}: nothing was run", if n == 1 { "1 problem".to_string() } else { format!("{n} problems") }, e.path.display());
+    eprintln!(
+        "error: {} in {}: nothing was run",
+        if n == 1 {
+            "1 problem".to_string()
+        } else {
+            format!("{n} problems")
+        },
+        e.path.display()
+    );
     ExitCode::from(2)
 }

@@ -6,16 +6,28 @@ mod common;
 fn one_and_two_threads_give_identical_results() {
     let dir = tempfile::tempdir().unwrap();
     let text = std::fs::read_to_string(common::repo_path("scenarios/ballistic.toml")).unwrap();
-    let text = text.replace("spacing = 0.02", "spacing = 0.005"); // 64 000 particles: several blocks per reduction
+    let text = text.replace("spacing = 0.02", "spacing = 0.005").replace("end_time = 2.0", "end_time = 1.0"); // 64 000 particles: several blocks per reduction; bounces before 1 s
     let mut results = Vec::new();
     for threads in [1, 2] {
         let mut s = common::scene(&text);
         common::run(&mut s, dir.path(), &format!("t{threads}"), Some(threads));
-        let pos: Vec<[f64; 3]> = s.world.bodies[0].particles.position.iter().map(|p| [p.x, p.y, p.z]).collect();
+        let pos: Vec<[f64; 3]> = s.world.bodies[0]
+            .particles
+            .position
+            .iter()
+            .map(|p| [p.x, p.y, p.z])
+            .collect();
         let energy = common::read_series(&dir.path().join(format!("t{threads}.h5")), "energy");
         results.push((pos, energy));
     }
-    assert!(results[0].0 == results[1].0, "positions differ between 1 and 2 threads");
+    assert!(
+        results[0].0 == results[1].0,
+        "positions differ between 1 and 2 threads"
+    );
     let bits = |e: &Vec<Vec<f64>>| e.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
-    assert_eq!(bits(&results[0].1), bits(&results[1].1), "energy series differ between 1 and 2 threads");
+    assert_eq!(
+        bits(&results[0].1),
+        bits(&results[1].1),
+        "energy series differ between 1 and 2 threads"
+    );
 }

@@ -78,7 +78,12 @@ impl Checker<'_> {
     fn err(&mut self, msg: impl Into<String>, at: Option<Range<usize>>) {
         self.diags.push(Diagnostic::new(msg, at));
     }
-    fn err_help(&mut self, msg: impl Into<String>, at: Option<Range<usize>>, help: impl Into<String>) {
+    fn err_help(
+        &mut self,
+        msg: impl Into<String>,
+        at: Option<Range<usize>>,
+        help: impl Into<String>,
+    ) {
         self.diags.push(Diagnostic::new(msg, at).with_help(help));
     }
 
@@ -88,7 +93,10 @@ impl Checker<'_> {
         if x.is_finite() && x > 0.0 {
             Some(x)
         } else {
-            self.err(format!("{what} must be a positive number, got {x}"), span(v));
+            self.err(
+                format!("{what} must be a positive number, got {x}"),
+                span(v),
+            );
             None
         }
     }
@@ -98,7 +106,12 @@ impl Checker<'_> {
         let xs = v.get_ref();
         if xs.len() != self.dim {
             self.err(
-                format!("{what} needs {} components in a {}-D scene, got {}", self.dim, self.dim, xs.len()),
+                format!(
+                    "{what} needs {} components in a {}-D scene, got {}",
+                    self.dim,
+                    self.dim,
+                    xs.len()
+                ),
                 span(v),
             );
             return None;
@@ -107,12 +120,19 @@ impl Checker<'_> {
             self.err(format!("{what} must be finite"), span(v));
             return None;
         }
-        Some(Vec3::new(xs[0], xs[1], if self.dim == 3 { xs[2] } else { 0.0 }))
+        Some(Vec3::new(
+            xs[0],
+            xs[1],
+            if self.dim == 3 { xs[2] } else { 0.0 },
+        ))
     }
 
     fn region(&mut self, r: &Spanned<RegionSpec>) -> Option<(Vec3, Vec3)> {
         let spec = r.get_ref();
-        let (lo, hi) = (self.vector(&spec.min, "region min"), self.vector(&spec.max, "region max"));
+        let (lo, hi) = (
+            self.vector(&spec.min, "region min"),
+            self.vector(&spec.max, "region max"),
+        );
         let (lo, hi) = (lo?, hi?);
         if (0..self.dim).any(|a| hi[a] < lo[a]) {
             self.err("region max must not be below min on any axis", span(r));
@@ -121,7 +141,12 @@ impl Checker<'_> {
         Some((lo, hi))
     }
 
-    fn one_of<'n>(&mut self, v: &Spanned<String>, names: &[&'n str], what: &str) -> Option<&'n str> {
+    fn one_of<'n>(
+        &mut self,
+        v: &Spanned<String>,
+        names: &[&'n str],
+        what: &str,
+    ) -> Option<&'n str> {
         match names.iter().find(|n| **n == v.get_ref().as_str()) {
             Some(n) => Some(*n),
             None => {
@@ -142,7 +167,10 @@ fn settings(c: &mut Checker, s: &Spanned<SimulationSpec>) -> Option<Settings> {
         None => 3,
         Some(d) if *d.get_ref() == 2 || *d.get_ref() == 3 => *d.get_ref() as usize,
         Some(d) => {
-            c.err(format!("dimension must be 2 or 3, got {}", d.get_ref()), span(d));
+            c.err(
+                format!("dimension must be 2 or 3, got {}", d.get_ref()),
+                span(d),
+            );
             3
         }
     };
@@ -155,10 +183,19 @@ fn settings(c: &mut Checker, s: &Spanned<SimulationSpec>) -> Option<Settings> {
     };
     if let (Some(e), Some(o)) = (end_time, output_interval) {
         if o > e {
-            c.err(format!("output_interval ({o}) is longer than end_time ({e})"), span(&s.output_interval));
+            c.err(
+                format!("output_interval ({o}) is longer than end_time ({e})"),
+                span(&s.output_interval),
+            );
         }
         if e / o > 1e7 {
-            c.err(format!("{:.0} output frames requested; raise output_interval", e / o), span(&s.output_interval));
+            c.err(
+                format!(
+                    "{:.0} output frames requested; raise output_interval",
+                    e / o
+                ),
+                span(&s.output_interval),
+            );
         }
     }
     let courant = match &s.courant {
@@ -185,22 +222,41 @@ fn settings(c: &mut Checker, s: &Spanned<SimulationSpec>) -> Option<Settings> {
     let policy = match &s.dt {
         Some(v) => {
             if s.courant.is_some() {
-                c.err("give either a fixed `dt` or a `courant` factor, not both", span(v));
+                c.err(
+                    "give either a fixed `dt` or a `courant` factor, not both",
+                    span(v),
+                );
             }
             c.positive(v, "dt").map(|dt| TimeStepPolicy::Fixed { dt })
         }
-        None => Some(TimeStepPolicy::Adaptive { courant, max_dt: max_dt.unwrap_or(1.0), min_dt: min_dt.unwrap_or(0.0) }),
+        None => Some(TimeStepPolicy::Adaptive {
+            courant,
+            max_dt: max_dt.unwrap_or(1.0),
+            min_dt: min_dt.unwrap_or(0.0),
+        }),
     };
     if let (Some(TimeStepPolicy::Fixed { dt }), Some(e)) = (&policy, end_time) {
         if e / dt > 1e10 {
-            c.err(format!("a fixed dt of {dt:e} s means {:.1e} steps to end_time", e / dt), s.dt.as_ref().and_then(span));
+            c.err(
+                format!(
+                    "a fixed dt of {dt:e} s means {:.1e} steps to end_time",
+                    e / dt
+                ),
+                s.dt.as_ref().and_then(span),
+            );
         }
     }
     let threads = match &s.threads {
         None => 0,
         Some(t) if (0..=4096).contains(t.get_ref()) => *t.get_ref() as usize,
         Some(t) => {
-            c.err(format!("threads must be between 0 (all cores) and 4096, got {}", t.get_ref()), span(t));
+            c.err(
+                format!(
+                    "threads must be between 0 (all cores) and 4096, got {}",
+                    t.get_ref()
+                ),
+                span(t),
+            );
             0
         }
     };
@@ -228,7 +284,10 @@ fn settings(c: &mut Checker, s: &Spanned<SimulationSpec>) -> Option<Settings> {
         Some(v) => {
             let x = *v.get_ref();
             if !(0.5..=4.0).contains(&x) {
-                c.err(format!("smoothing_ratio (h / spacing) must be in [0.5, 4], got {x}"), span(v));
+                c.err(
+                    format!("smoothing_ratio (h / spacing) must be in [0.5, 4], got {x}"),
+                    span(v),
+                );
                 None
             } else {
                 Some(x)
@@ -244,7 +303,11 @@ fn settings(c: &mut Checker, s: &Spanned<SimulationSpec>) -> Option<Settings> {
         }
     };
     Some(Settings {
-        name: s.name.as_ref().map(|n| n.get_ref().clone()).unwrap_or_default(),
+        name: s
+            .name
+            .as_ref()
+            .map(|n| n.get_ref().clone())
+            .unwrap_or_default(),
         dim,
         end_time: end_time?,
         output_interval: output_interval?,
@@ -264,7 +327,10 @@ fn shape(c: &mut Checker, s: &Spanned<ShapeSpec>) -> Option<Shape> {
     let kind = c.one_of(&spec.kind, SHAPE_TYPES, "shape type")?;
     let need = |c: &mut Checker, key: &str, present: bool| {
         if !present {
-            c.err(format!("shape type `{kind}` needs the key `{key}`"), span(s));
+            c.err(
+                format!("shape type `{kind}` needs the key `{key}`"),
+                span(s),
+            );
         }
         present
     };
@@ -289,7 +355,10 @@ fn shape(c: &mut Checker, s: &Spanned<ShapeSpec>) -> Option<Shape> {
     for (key, sp) in present {
         if let Some(sp) = sp {
             if !used.contains(&key) {
-                c.err(format!("shape type `{kind}` does not use `{key}`"), Some(sp));
+                c.err(
+                    format!("shape type `{kind}` does not use `{key}`"),
+                    Some(sp),
+                );
             }
         }
     }
@@ -308,16 +377,24 @@ fn shape(c: &mut Checker, s: &Spanned<ShapeSpec>) -> Option<Shape> {
             Some(Shape::Box { min, max })
         }
         "sphere" => {
-            if !(need(c, "center", spec.center.is_some()) & need(c, "radius", spec.radius.is_some())) {
+            if !(need(c, "center", spec.center.is_some())
+                & need(c, "radius", spec.radius.is_some()))
+            {
                 return None;
             }
             let center = c.vector(spec.center.as_ref()?, "center");
             let radius = c.positive(spec.radius.as_ref()?, "radius");
-            Some(Shape::Sphere { center: center?, radius: radius? })
+            Some(Shape::Sphere {
+                center: center?,
+                radius: radius?,
+            })
         }
         "cylinder" => {
             if c.dim == 2 {
-                c.err("cylinders exist in 3-D scenes only (use a box in 2-D)", span(&spec.kind));
+                c.err(
+                    "cylinders exist in 3-D scenes only (use a box in 2-D)",
+                    span(&spec.kind),
+                );
                 return None;
             }
             let ok = need(c, "center", spec.center.is_some())
@@ -330,18 +407,27 @@ fn shape(c: &mut Checker, s: &Spanned<ShapeSpec>) -> Option<Shape> {
             let center = c.vector(spec.center.as_ref()?, "center");
             let radius = c.positive(spec.radius.as_ref()?, "radius");
             let length = c.positive(spec.length.as_ref()?, "length");
-            let axis = c.one_of(spec.axis.as_ref()?, &["x", "y", "z"], "axis").map(|a| match a {
-                "x" => 0,
-                "y" => 1,
-                _ => 2,
-            });
-            Some(Shape::Cylinder { center: center?, axis: axis?, radius: radius?, length: length? })
+            let axis = c
+                .one_of(spec.axis.as_ref()?, &["x", "y", "z"], "axis")
+                .map(|a| match a {
+                    "x" => 0,
+                    "y" => 1,
+                    _ => 2,
+                });
+            Some(Shape::Cylinder {
+                center: center?,
+                axis: axis?,
+                radius: radius?,
+                length: length?,
+            })
         }
         "point" => {
             if !need(c, "position", spec.position.is_some()) {
                 return None;
             }
-            Some(Shape::Point { position: c.vector(spec.position.as_ref()?, "position")? })
+            Some(Shape::Point {
+                position: c.vector(spec.position.as_ref()?, "position")?,
+            })
         }
         _ => {
             if !need(c, "path", spec.path.is_some()) {
@@ -350,7 +436,10 @@ fn shape(c: &mut Checker, s: &Spanned<ShapeSpec>) -> Option<Shape> {
             let p = spec.path.as_ref()?;
             let path = c.dir.join(p.get_ref());
             if !path.is_file() {
-                c.err(format!("point file `{}` not found", path.display()), span(p));
+                c.err(
+                    format!("point file `{}` not found", path.display()),
+                    span(p),
+                );
                 return None;
             }
             Some(Shape::File { path })
@@ -361,7 +450,10 @@ fn shape(c: &mut Checker, s: &Spanned<ShapeSpec>) -> Option<Shape> {
 fn fix_mask(c: &mut Checker, fix: &Spanned<Vec<Spanned<String>>>) -> Option<[bool; 3]> {
     let mut mask = [false; 3];
     if fix.get_ref().is_empty() {
-        c.err("`fix` needs at least one of \"x\", \"y\", \"z\", \"all\"", span(fix));
+        c.err(
+            "`fix` needs at least one of \"x\", \"y\", \"z\", \"all\"",
+            span(fix),
+        );
         return None;
     }
     for f in fix.get_ref() {
@@ -394,8 +486,15 @@ fn select(positions: &[Vec3], region: Option<(Vec3, Vec3)>, dim: usize) -> Selec
 
 /// Checks everything and builds the scene. Nothing is written anywhere.
 pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, ScenarioError> {
-    let dir = path.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
-    let mut c = Checker { diags: Vec::new(), dim: 3, dir: &dir };
+    let dir = path
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("."));
+    let mut c = Checker {
+        diags: Vec::new(),
+        dim: 3,
+        dir: &dir,
+    };
     let fail = |c: Checker| ScenarioError::new(path, text, c.diags);
 
     let settings = settings(&mut c, &spec.simulation);
@@ -405,16 +504,25 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
     for m in &spec.material {
         let m = m.get_ref();
         if materials.iter().any(|(n, _)| n == m.name.get_ref()) {
-            c.err(format!("material `{}` is defined twice", m.name.get_ref()), span(&m.name));
+            c.err(
+                format!("material `{}` is defined twice", m.name.get_ref()),
+                span(&m.name),
+            );
         }
         let d = c.positive(&m.density, "density").unwrap_or(1.0);
         materials.push((m.name.get_ref().clone(), d));
     }
 
     if spec.body.is_empty() {
-        c.err_help("the scenario has no body", span(&spec.simulation), "add a [[body]] table");
+        c.err_help(
+            "the scenario has no body",
+            span(&spec.simulation),
+            "add a [[body]] table",
+        );
     }
-    let Some(settings) = settings else { return Err(fail(c)) };
+    let Some(settings) = settings else {
+        return Err(fail(c));
+    };
     let dim = settings.dim;
 
     // bodies
@@ -425,18 +533,26 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
         let bs = b.get_ref();
         let name = bs.name.get_ref().clone();
         if name.is_empty() || name.contains('/') {
-            c.err("body names must be non-empty and contain no `/`", span(&bs.name));
+            c.err(
+                "body names must be non-empty and contain no `/`",
+                span(&bs.name),
+            );
         }
         if world.body_id(&name).is_some() {
             c.err(format!("body `{name}` is defined twice"), span(&bs.name));
             continue;
         }
         let kind_names: Vec<&str> = BodyKind::ALL.iter().map(|k| k.name()).collect();
-        let kind = c.one_of(&bs.kind, &kind_names, "body kind").and_then(BodyKind::from_name);
+        let kind = c
+            .one_of(&bs.kind, &kind_names, "body kind")
+            .and_then(BodyKind::from_name);
         if let Some(k) = kind {
             if !IMPLEMENTED_KINDS.contains(&k) {
                 c.err_help(
-                    format!("body kind `{}` is not available in this version of fissure", k.name()),
+                    format!(
+                        "body kind `{}` is not available in this version of fissure",
+                        k.name()
+                    ),
                     span(&bs.kind),
                     "available kinds: particles",
                 );
@@ -449,18 +565,25 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
                 c.err_help(
                     format!("no [[material]] named `{}`", bs.material.get_ref()),
                     span(&bs.material),
-                    if known.is_empty() { "no materials are defined".to_string() } else { format!("defined materials: {}", known.join(", ")) },
+                    if known.is_empty() {
+                        "no materials are defined".to_string()
+                    } else {
+                        format!("defined materials: {}", known.join(", "))
+                    },
                 );
                 None
             }
         };
-        let spacing = c.positive(&bs.spacing, "spacing").map(|s| s * settings.quality.spacing_factor());
+        let spacing = c
+            .positive(&bs.spacing, "spacing")
+            .map(|s| s * settings.quality.spacing_factor());
         let shape = shape(&mut c, &bs.shape);
         let velocity = match &bs.velocity {
             Some(v) => c.vector(v, "velocity"),
             None => Some(Vec3::zeros()),
         };
-        let (Some(kind), Some(density), Some(spacing), Some(shape), Some(velocity)) = (kind, density, spacing, shape, velocity)
+        let (Some(kind), Some(density), Some(spacing), Some(shape), Some(velocity)) =
+            (kind, density, spacing, shape, velocity)
         else {
             continue;
         };
@@ -509,25 +632,45 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
                 Some(v) => c.vector(v, "velocity"),
                 None => Some(Vec3::zeros()),
             };
-            let (Some(mask), Some(vel)) = (mask, vel) else { continue };
+            let (Some(mask), Some(vel)) = (mask, vel) else {
+                continue;
+            };
             let selection = select(&body.particles.position, region, dim);
             if selection.count(body.particles.len()) == 0 {
-                c.err("this boundary region contains no particle of the body", bcs.region.as_ref().and_then(span));
+                c.err(
+                    "this boundary region contains no particle of the body",
+                    bcs.region.as_ref().and_then(span),
+                );
                 continue;
             }
-            stages_bc.push(Box::new(FixedComponents { body: id, selection, mask, velocity: vel }));
+            stages_bc.push(Box::new(FixedComponents {
+                body: id,
+                selection,
+                mask,
+                velocity: vel,
+            }));
         }
         world.bodies.push(body);
     }
 
     // names of bodies that were declared but failed their checks: references to them are not errors again
-    let declared: Vec<String> = spec.body.iter().map(|b| b.get_ref().name.get_ref().clone()).collect();
-    let moving: Vec<usize> = (0..world.bodies.len()).filter(|&b| !world.bodies[b].fixed).collect();
+    let declared: Vec<String> = spec
+        .body
+        .iter()
+        .map(|b| b.get_ref().name.get_ref().clone())
+        .collect();
+    let moving: Vec<usize> = (0..world.bodies.len())
+        .filter(|&b| !world.bodies[b].fixed)
+        .collect();
     let body_ref = |c: &mut Checker, world: &World, n: &Spanned<String>| -> Option<usize> {
         let id = world.body_id(n.get_ref());
         if id.is_none() && !declared.contains(n.get_ref()) {
             let known: Vec<&str> = world.bodies.iter().map(|b| b.name.as_str()).collect();
-            c.err_help(format!("no body named `{}`", n.get_ref()), span(n), format!("bodies: {}", known.join(", ")));
+            c.err_help(
+                format!("no body named `{}`", n.get_ref()),
+                span(n),
+                format!("bodies: {}", known.join(", ")),
+            );
         }
         id
     };
@@ -543,12 +686,19 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
         let kind = c.one_of(&ls.kind, &["acceleration", "force"], "load kind");
         let value = c.vector(&ls.value, "value");
         let region = ls.region.as_ref().and_then(|r| c.region(r));
-        let ramp = match ls.ramp.as_ref().map(|r| c.one_of(r, &["step", "linear", "smooth"], "ramp")) {
+        let ramp = match ls
+            .ramp
+            .as_ref()
+            .map(|r| c.one_of(r, &["step", "linear", "smooth"], "ramp"))
+        {
             None | Some(Some("step")) => Some(Ramp::Step),
             Some(None) => None,
             Some(Some(shape)) => match &ls.ramp_time {
                 None => {
-                    c.err(format!("a `{shape}` ramp needs `ramp_time`"), ls.ramp.as_ref().and_then(span));
+                    c.err(
+                        format!("a `{shape}` ramp needs `ramp_time`"),
+                        ls.ramp.as_ref().and_then(span),
+                    );
                     None
                 }
                 Some(t) => c.positive(t, "ramp_time").map(|duration| {
@@ -560,17 +710,30 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
                 }),
             },
         };
-        let (Some(body), Some(kind), Some(value), Some(ramp)) = (body, kind, value, ramp) else { continue };
+        let (Some(body), Some(kind), Some(value), Some(ramp)) = (body, kind, value, ramp) else {
+            continue;
+        };
         if ls.region.is_some() && region.is_none() {
             continue;
         }
         let selection = select(&world.bodies[body].particles.position, region, dim);
         if selection.count(world.bodies[body].particles.len()) == 0 {
-            c.err("this load's region contains no particle of the body", ls.region.as_ref().and_then(span));
+            c.err(
+                "this load's region contains no particle of the body",
+                ls.region.as_ref().and_then(span),
+            );
             continue;
         }
-        let kind = if kind == "force" { LoadKind::TotalForce(value) } else { LoadKind::Acceleration(value) };
-        let name = ls.name.as_ref().map(|n| n.get_ref().clone()).unwrap_or_else(|| format!("load[{k}]"));
+        let kind = if kind == "force" {
+            LoadKind::TotalForce(value)
+        } else {
+            LoadKind::Acceleration(value)
+        };
+        let name = ls
+            .name
+            .as_ref()
+            .map(|n| n.get_ref().clone())
+            .unwrap_or_else(|| format!("load[{k}]"));
         stages.push(Box::new(Load::new(name, body, selection, kind, ramp)));
     }
     for (k, p) in spec.plane.iter().enumerate() {
@@ -586,19 +749,32 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
             None => Some(1.0),
             Some(v) if (0.0..=1.0).contains(v.get_ref()) => Some(*v.get_ref()),
             Some(v) => {
-                c.err(format!("restitution must be in [0, 1], got {}", v.get_ref()), span(v));
+                c.err(
+                    format!("restitution must be in [0, 1], got {}", v.get_ref()),
+                    span(v),
+                );
                 None
             }
         };
         let bodies = match &ps.bodies {
             None => Some(moving.clone()),
-            Some(list) => list.get_ref().iter().map(|n| body_ref(&mut c, &world, n)).collect::<Option<Vec<_>>>(),
+            Some(list) => list
+                .get_ref()
+                .iter()
+                .map(|n| body_ref(&mut c, &world, n))
+                .collect::<Option<Vec<_>>>(),
         };
-        let (Some(point), Some(normal), Some(e), Some(bodies)) = (point, normal, e, bodies) else { continue };
+        let (Some(point), Some(normal), Some(e), Some(bodies)) = (point, normal, e, bodies) else {
+            continue;
+        };
         if normal.norm() == 0.0 {
             continue;
         }
-        let name = ps.name.as_ref().map(|n| n.get_ref().clone()).unwrap_or_else(|| format!("plane[{k}]"));
+        let name = ps
+            .name
+            .as_ref()
+            .map(|n| n.get_ref().clone())
+            .unwrap_or_else(|| format!("plane[{k}]"));
         stages.push(Box::new(Plane::new(name, point, normal, e, bodies)));
     }
     stages.extend(stages_bc);
@@ -608,13 +784,33 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
     let mut probes: Vec<Probe> = Vec::new();
     for p in &spec.probe {
         let ps = p.get_ref();
-        if probes.iter().any(|q| q.name == *ps.name.get_ref()) || ["energy", "mass", "timestep"].contains(&ps.name.get_ref().as_str()) {
-            c.err(format!("probe name `{}` is already used (energy, mass and timestep are reserved)", ps.name.get_ref()), span(&ps.name));
+        if probes.iter().any(|q| q.name == *ps.name.get_ref())
+            || ["energy", "mass", "timestep"].contains(&ps.name.get_ref().as_str())
+        {
+            c.err(
+                format!(
+                    "probe name `{}` is already used (energy, mass and timestep are reserved)",
+                    ps.name.get_ref()
+                ),
+                span(&ps.name),
+            );
             continue;
         }
-        let Some(body) = body_ref(&mut c, &world, &ps.body) else { continue };
-        let Some(kind) = c.one_of(&ps.kind, &["particle", "point", "line", "region"], "probe kind") else { continue };
-        let fields: Vec<&str> = world.bodies[body].fields().iter().map(|(n, _)| *n).collect();
+        let Some(body) = body_ref(&mut c, &world, &ps.body) else {
+            continue;
+        };
+        let Some(kind) = c.one_of(
+            &ps.kind,
+            &["particle", "point", "line", "region"],
+            "probe kind",
+        ) else {
+            continue;
+        };
+        let fields: Vec<&str> = world.bodies[body]
+            .fields()
+            .iter()
+            .map(|(n, _)| *n)
+            .collect();
         let (qname, component) = match ps.quantity.get_ref().split_once('.') {
             Some((f, comp)) => (f.to_string(), Some(comp.to_string())),
             None => (ps.quantity.get_ref().clone(), None),
@@ -624,7 +820,11 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
             c.err_help(
                 format!("body `{}` has no field `{qname}`", ps.body.get_ref()),
                 span(&ps.quantity),
-                format!("fields: {}{}", fields.join(", "), if kind == "region" { ", count" } else { "" }),
+                format!(
+                    "fields: {}{}",
+                    fields.join(", "),
+                    if kind == "region" { ", count" } else { "" }
+                ),
             );
             continue;
         }
@@ -635,7 +835,11 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
             Some("z") => Some(2),
             Some("norm") => Some(3),
             Some(other) => {
-                c.err_help(format!("unknown component `{other}`"), span(&ps.quantity), "use .x, .y, .z or .norm");
+                c.err_help(
+                    format!("unknown component `{other}`"),
+                    span(&ps.quantity),
+                    "use .x, .y, .z or .norm",
+                );
                 continue;
             }
         };
@@ -647,17 +851,28 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
                 };
                 let n = world.bodies[body].particles.len() as i64;
                 if !(0..n).contains(i.get_ref()) {
-                    c.err(format!("index {} is out of range: body `{}` has {n} particles", i.get_ref(), ps.body.get_ref()), span(i));
+                    c.err(
+                        format!(
+                            "index {} is out of range: body `{}` has {n} particles",
+                            i.get_ref(),
+                            ps.body.get_ref()
+                        ),
+                        span(i),
+                    );
                     continue;
                 }
-                ProbeKind::Particle { index: *i.get_ref() as usize }
+                ProbeKind::Particle {
+                    index: *i.get_ref() as usize,
+                }
             }
             "point" => {
                 let Some(pt) = &ps.point else {
                     c.err("a point probe needs `point`", span(p));
                     continue;
                 };
-                let Some(point) = c.vector(pt, "point") else { continue };
+                let Some(point) = c.vector(pt, "point") else {
+                    continue;
+                };
                 ProbeKind::Point { point }
             }
             "line" => {
@@ -675,15 +890,25 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
                     }
                 };
                 let (Some(a), Some(b)) = (a, b) else { continue };
-                ProbeKind::Line { start: a, end: b, samples }
+                ProbeKind::Line {
+                    start: a,
+                    end: b,
+                    samples,
+                }
             }
             _ => {
                 let Some(r) = &ps.region else {
                     c.err("a region probe needs `region`", span(p));
                     continue;
                 };
-                let Some((lo, hi)) = c.region(r) else { continue };
-                let reduce = match ps.reduce.as_ref().map(|r| c.one_of(r, &["sum", "mean", "min", "max"], "reduction")) {
+                let Some((lo, hi)) = c.region(r) else {
+                    continue;
+                };
+                let reduce = match ps
+                    .reduce
+                    .as_ref()
+                    .map(|r| c.one_of(r, &["sum", "mean", "min", "max"], "reduction"))
+                {
                     None => Reduction::Mean,
                     Some(Some("sum")) => Reduction::Sum,
                     Some(Some("mean")) => Reduction::Mean,
@@ -691,7 +916,11 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
                     Some(Some("max")) => Reduction::Max,
                     _ => continue,
                 };
-                ProbeKind::Region { min: lo, max: hi, reduce }
+                ProbeKind::Region {
+                    min: lo,
+                    max: hi,
+                    reduce,
+                }
             }
         };
         let unused: Vec<(&str, bool)> = vec![
@@ -708,24 +937,53 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
                 c.err(format!("a `{kind}` probe does not use `{key}`"), span(p));
             }
         }
-        let vector_field = !is_count && world.bodies[body].fields().iter().any(|(n, f)| *n == qname && f.components() == 3);
+        let vector_field = !is_count
+            && world.bodies[body]
+                .fields()
+                .iter()
+                .any(|(n, f)| *n == qname && f.components() == 3);
         if kind == "line" && vector_field && comp.is_none() {
-            c.err_help("a line probe samples a scalar", span(&ps.quantity), format!("use {qname}.x, {qname}.y, {qname}.z or {qname}.norm"));
+            c.err_help(
+                "a line probe samples a scalar",
+                span(&ps.quantity),
+                format!("use {qname}.x, {qname}.y, {qname}.z or {qname}.norm"),
+            );
             continue;
         }
-        let component = if vector_field { comp } else {
+        let component = if vector_field {
+            comp
+        } else {
             if comp.is_some() {
-                c.err(format!("`{qname}` is a scalar field and has no components"), span(&ps.quantity));
+                c.err(
+                    format!("`{qname}` is a scalar field and has no components"),
+                    span(&ps.quantity),
+                );
                 continue;
             }
             None
         };
-        probes.push(Probe::new(ps.name.get_ref().clone(), body, qname, vector_field, component, pkind, dim));
+        probes.push(Probe::new(
+            ps.name.get_ref().clone(),
+            body,
+            qname,
+            vector_field,
+            component,
+            pkind,
+            dim,
+        ));
     }
 
     if !c.diags.is_empty() {
         return Err(fail(c));
     }
     let schedule = Schedule::new(stages, settings.policy);
-    Ok(Scene::new(settings, world, schedule, probes, kernel, text.to_string(), path.to_path_buf()))
+    Ok(Scene::new(
+        settings,
+        world,
+        schedule,
+        probes,
+        kernel,
+        text.to_string(),
+        path.to_path_buf(),
+    ))
 }

@@ -31,7 +31,15 @@ pub fn load_str(text: &str, path: &Path) -> Result<Scene, ScenarioError> {
         if let (Some(span), Some(unknown)) = (e.span(), unknown_field(&message)) {
             let at = diag::key_path_at(text, span.start);
             let last = at.rsplit('.').next().unwrap_or("");
-            d = d.with_key(if last == unknown || at.is_empty() { if at.is_empty() { unknown.to_string() } else { at } } else { format!("{at}.{unknown}") });
+            d = d.with_key(if last == unknown || at.is_empty() {
+                if at.is_empty() {
+                    unknown.to_string()
+                } else {
+                    at
+                }
+            } else {
+                format!("{at}.{unknown}")
+            });
         }
         ScenarioError::new(path, text, vec![d])
     })?;

@@ -7,12 +7,27 @@ use std::path::{Path, PathBuf};
 /// A validated shape.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Shape {
-    Box { min: Vec3, max: Vec3 },
-    Sphere { center: Vec3, radius: f64 },
+    Box {
+        min: Vec3,
+        max: Vec3,
+    },
+    Sphere {
+        center: Vec3,
+        radius: f64,
+    },
     /// `center` is the centre of the base disc; the cylinder extends `length` along `axis`.
-    Cylinder { center: Vec3, axis: usize, radius: f64, length: f64 },
-    Point { position: Vec3 },
-    File { path: PathBuf },
+    Cylinder {
+        center: Vec3,
+        axis: usize,
+        radius: f64,
+        length: f64,
+    },
+    Point {
+        position: Vec3,
+    },
+    File {
+        path: PathBuf,
+    },
 }
 
 /// The names `type` accepts.
@@ -31,7 +46,9 @@ impl Shape {
                     std::f64::consts::PI * radius * radius
                 }
             }
-            Shape::Cylinder { radius, length, .. } => std::f64::consts::PI * radius * radius * length,
+            Shape::Cylinder { radius, length, .. } => {
+                std::f64::consts::PI * radius * radius * length
+            }
             Shape::Point { .. } | Shape::File { .. } => return 1.0,
         };
         vol / cell
@@ -56,7 +73,9 @@ impl Shape {
                 for k in 0..n[2] {
                     for j in 0..n[1] {
                         for i in 0..n[0] {
-                            let mut p = min + Vec3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5).component_mul(&d);
+                            let mut p = min
+                                + Vec3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5)
+                                    .component_mul(&d);
                             if dim == 2 {
                                 p.z = 0.0;
                             }
@@ -71,7 +90,12 @@ impl Shape {
                 let pts = lattice_around(center, *radius, spacing, dim, |o| o.norm() < *radius);
                 Ok((pts, cell))
             }
-            Shape::Cylinder { center, axis, radius, length } => {
+            Shape::Cylinder {
+                center,
+                axis,
+                radius,
+                length,
+            } => {
                 let (ax, r, l) = (*axis, *radius, *length);
                 let mid = center + Vec3::ith(ax, 0.5 * l);
                 let reach = r.max(0.5 * l);
@@ -89,7 +113,13 @@ impl Shape {
 }
 
 /// Lattice points c + (i + ½) Δx (per axis), within `reach` of c, kept where `inside(offset)` holds.
-fn lattice_around(c: &Vec3, reach: f64, dx: f64, dim: usize, inside: impl Fn(&Vec3) -> bool) -> Vec<Vec3> {
+fn lattice_around(
+    c: &Vec3,
+    reach: f64,
+    dx: f64,
+    dim: usize,
+    inside: impl Fn(&Vec3) -> bool,
+) -> Vec<Vec3> {
     let m = (reach / dx).ceil() as i64 + 1;
     let zr = if dim == 3 { -m..m } else { 0..1 };
     let mut pts = Vec::new();
@@ -110,23 +140,42 @@ fn lattice_around(c: &Vec3, reach: f64, dx: f64, dim: usize, inside: impl Fn(&Ve
 /// Reads a point file: one point per line, `dim` numbers separated by commas or blanks; blank lines and
 /// lines starting with `#` are skipped; a header line of names is allowed first.
 pub fn read_points(path: &Path, dim: usize) -> Result<Vec<Vec3>, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read point file {}: {e}", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("cannot read point file {}: {e}", path.display()))?;
     let mut pts = Vec::new();
     for (k, line) in text.lines().enumerate() {
         let t = line.trim();
         if t.is_empty() || t.starts_with('#') {
             continue;
         }
-        let fields: Vec<&str> = t.split(|c: char| c == ',' || c.is_whitespace()).filter(|s| !s.is_empty()).collect();
+        let fields: Vec<&str> = t
+            .split(|c: char| c == ',' || c.is_whitespace())
+            .filter(|s| !s.is_empty())
+            .collect();
         let nums: Result<Vec<f64>, _> = fields.iter().map(|s| s.parse::<f64>()).collect();
         match nums {
             Err(_) if pts.is_empty() && k == 0 => continue, // header
-            Err(_) => return Err(format!("{}:{}: not a list of numbers: `{t}`", path.display(), k + 1)),
+            Err(_) => {
+                return Err(format!(
+                    "{}:{}: not a list of numbers: `{t}`",
+                    path.display(),
+                    k + 1
+                ))
+            }
             Ok(v) if v.len() != dim => {
-                return Err(format!("{}:{}: expected {dim} coordinates, found {}", path.display(), k + 1, v.len()))
+                return Err(format!(
+                    "{}:{}: expected {dim} coordinates, found {}",
+                    path.display(),
+                    k + 1,
+                    v.len()
+                ))
             }
             Ok(v) if v.iter().any(|x| !x.is_finite()) => {
-                return Err(format!("{}:{}: coordinates must be finite", path.display(), k + 1))
+                return Err(format!(
+                    "{}:{}: coordinates must be finite",
+                    path.display(),
+                    k + 1
+                ))
             }
             Ok(v) => pts.push(Vec3::new(v[0], v[1], if dim == 3 { v[2] } else { 0.0 })),
         }
@@ -140,7 +189,10 @@ mod tests {
 
     #[test]
     fn box_fill_has_exact_volume() {
-        let s = Shape::Box { min: Vec3::zeros(), max: Vec3::new(1.0, 0.5, 0.25) };
+        let s = Shape::Box {
+            min: Vec3::zeros(),
+            max: Vec3::new(1.0, 0.5, 0.25),
+        };
         let (p, v) = s.generate(0.05, 3).unwrap();
         assert_eq!(p.len(), 20 * 10 * 5);
         assert!((p.len() as f64 * v - 0.125).abs() < 1e-12);
@@ -152,13 +204,26 @@ mod tests {
 
     #[test]
     fn sphere_and_cylinder_volumes_converge() {
-        let (p, v) = Shape::Sphere { center: Vec3::new(1.0, 2.0, 3.0), radius: 1.0 }.generate(0.05, 3).unwrap();
+        let (p, v) = Shape::Sphere {
+            center: Vec3::new(1.0, 2.0, 3.0),
+            radius: 1.0,
+        }
+        .generate(0.05, 3)
+        .unwrap();
         let vol = p.len() as f64 * v;
         assert!((vol - 4.18879).abs() / 4.18879 < 0.01, "{vol}");
-        let c = Shape::Cylinder { center: Vec3::zeros(), axis: 2, radius: 0.5, length: 2.0 };
+        let c = Shape::Cylinder {
+            center: Vec3::zeros(),
+            axis: 2,
+            radius: 0.5,
+            length: 2.0,
+        };
         let (p, v) = c.generate(0.05, 3).unwrap();
         let vol = p.len() as f64 * v;
-        assert!((vol - std::f64::consts::PI * 0.5).abs() / 1.5708 < 0.01, "{vol}");
+        assert!(
+            (vol - std::f64::consts::FRAC_PI_2).abs() / std::f64::consts::FRAC_PI_2 < 0.01,
+            "{vol}"
+        );
         assert!(p.iter().all(|q| q.z > 0.0 && q.z < 2.0));
     }
 }

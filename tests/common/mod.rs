@@ -9,7 +9,12 @@ pub fn scene(text: &str) -> fissure::scene::Scene {
 }
 
 /// Runs a scene quietly into `dir/name.h5`.
-pub fn run(scene: &mut fissure::scene::Scene, dir: &Path, name: &str, threads: Option<usize>) -> fissure::run::RunSummary {
+pub fn run(
+    scene: &mut fissure::scene::Scene,
+    dir: &Path,
+    name: &str,
+    threads: Option<usize>,
+) -> fissure::run::RunSummary {
     let opts = fissure::run::RunOptions {
         output: dir.join(format!("{name}.h5")),
         threads,

@@ -169,7 +169,10 @@ mod tests {
                 let k = Kernel::new(kind, dim);
                 let h = 0.37;
                 let s = lattice_sum(&k, h, h / 12.0);
-                assert!((s - 1.0).abs() <= 1e-3, "{kind:?} {dim}-D integrates to {s}");
+                assert!(
+                    (s - 1.0).abs() <= 1e-3,
+                    "{kind:?} {dim}-D integrates to {s}"
+                );
             }
         }
     }
@@ -203,7 +206,10 @@ mod tests {
                 let e = 1e-7;
                 let fd = (k.w(r + e, h) - k.w(r - e, h)) / (2.0 * e);
                 let an = k.dw_dr(r, h);
-                assert!((fd - an).abs() < 1e-5 * k.w(0.0, h) / h, "{kind:?} r={r}: {fd} vs {an}");
+                assert!(
+                    (fd - an).abs() < 1e-5 * k.w(0.0, h) / h,
+                    "{kind:?} r={r}: {fd} vs {an}"
+                );
             }
         }
     }

@@ -34,7 +34,11 @@ pub fn for_each_sum<A: Send, B: Send>(
         .zip(b.par_chunks_mut(BLOCK))
         .enumerate()
         .map(|(k, (ca, cb))| {
-            ca.iter_mut().zip(cb.iter_mut()).enumerate().map(|(j, (x, y))| f(k * BLOCK + j, x, y)).sum::<f64>()
+            ca.iter_mut()
+                .zip(cb.iter_mut())
+                .enumerate()
+                .map(|(j, (x, y))| f(k * BLOCK + j, x, y))
+                .sum::<f64>()
         })
         .collect();
     blocks.iter().sum()
@@ -46,9 +50,21 @@ mod tests {
     fn sums_are_thread_count_independent() {
         let f = |i: usize| ((i as f64) * 0.37).sin() * 1e3 + 1e-7 * i as f64;
         let n = 1_000_003;
-        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| super::sum(n, f));
-        let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap().install(|| super::sum(n, f));
-        let three = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap().install(|| super::sum(n, f));
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(|| super::sum(n, f));
+        let two = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap()
+            .install(|| super::sum(n, f));
+        let three = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap()
+            .install(|| super::sum(n, f));
         assert_eq!(one.to_bits(), two.to_bits());
         assert_eq!(one.to_bits(), three.to_bits());
     }
