@@ -17,6 +17,7 @@
 //! println!("{summary}");
 //! ```
 
+pub mod cli;
 pub mod output;
 pub mod probe;
 pub mod run;

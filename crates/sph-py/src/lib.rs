@@ -1,0 +1,1 @@
+//! placeholder: the Python bindings are being written

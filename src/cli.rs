@@ -1,0 +1,161 @@
+//! The `fissure` command line (`run`, `check`, `info`), as a library function so that the Rust binary and the
+//! Python console script are the same program.
+
+use clap::{Parser, Subcommand};
+use crate::run::{Progress, RunError, RunOptions};
+use crate::scenario;
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(
+    name = "fissure",
+    version,
+    about = "SPH solver for fluid-filled thin shells: impact, tearing, leaks"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scenario and write its results (HDF5 + XDMF).
+    Run {
+        scenario: PathBuf,
+        /// Result file [default: <scenario stem>.h5 in the current directory]
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Worker threads (0 = all cores); overrides [simulation] threads
+        #[arg(long)]
+        threads: Option<usize>,
+        /// No progress output, only errors and the summary
+        #[arg(short, long)]
+        quiet: bool,
+    },
+    /// Check a scenario without running it.
+    Check { scenario: PathBuf },
+    /// Describe a result file.
+    Info { result: PathBuf },
+}
+
+/// Runs the command line `args` (the first one is the program name) and returns the exit code:
+/// 0 success, 1 the run failed, 2 bad input (scenario, arguments, unreadable file).
+pub fn main_with_args<I, T>(args: I) -> i32
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    let cli = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return if e.use_stderr() { 2 } else { 0 };
+        }
+    };
+    match cli.command {
+        Command::Run {
+            scenario,
+            output,
+            threads,
+            quiet,
+        } => {
+            let mut scene = match scenario::load_file(&scenario) {
+                Ok(s) => s,
+                Err(e) => return scenario_error(e),
+            };
+            let output = output.unwrap_or_else(|| {
+                let stem = scenario
+                    .file_stem()
+                    .map(|s| s.to_os_string())
+                    .unwrap_or_else(|| "out".into());
+                PathBuf::from(stem).with_extension("h5")
+            });
+            let progress = if quiet {
+                Progress::Quiet
+            } else {
+                Progress::Auto
+            };
+            let opts = RunOptions {
+                output,
+                threads,
+                progress,
+            };
+            match crate::run::run(&mut scene, &opts) {
+                Ok(summary) => {
+                    println!("{summary}");
+                    0
+                }
+                Err(RunError::Simulation {
+                    error,
+                    time,
+                    output,
+                    summary,
+                }) => {
+                    eprintln!("error: the run failed: {error}");
+                    eprintln!(
+                        "  results up to t = {time:.6e} s are in {} (marked failed)",
+                        output.display()
+                    );
+                    println!("{summary}");
+                    1
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    1
+                }
+            }
+        }
+        Command::Check { scenario } => match scenario::load_file(&scenario) {
+            Ok(scene) => {
+                println!("{}: ok", scenario.display());
+                println!(
+                    "  {}-D, end time {} s, dt policy: {}",
+                    scene.settings.dim,
+                    scene.settings.end_time,
+                    scene.schedule.policy().describe()
+                );
+                for b in &scene.world.bodies {
+                    println!(
+                        "  body `{}` ({}): {} particles, spacing {} m",
+                        b.name,
+                        b.kind.name(),
+                        b.particles.len(),
+                        b.spacing
+                    );
+                }
+                println!("  stages: {}", scene.schedule.stage_names().join(", "));
+                if !scene.probes.is_empty() {
+                    let names: Vec<&str> = scene.probes.iter().map(|p| p.name.as_str()).collect();
+                    println!("  probes: {}", names.join(", "));
+                }
+                0
+            }
+            Err(e) => scenario_error(e),
+        },
+        Command::Info { result } => match crate::output::describe(&result) {
+            Ok(text) => {
+                println!("{text}");
+                0
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                2
+            }
+        },
+    }
+}
+
+fn scenario_error(e: scenario::ScenarioError) -> i32 {
+    eprintln!("{e}");
+    let n = e.diagnostics.len();
+    eprintln!(
+        "error: {} in {}: nothing was run",
+        if n == 1 {
+            "1 problem".to_string()
+        } else {
+            format!("{n} problems")
+        },
+        e.path.display()
+    );
+    2
+}
