@@ -11,19 +11,12 @@ use sph_core::Vec3;
 fn cloud(n: usize) -> (Vec<Vec3>, f64) {
     let side = (n as f64).cbrt();
     let mut rng = ChaCha8Rng::seed_from_u64(42);
-    let pts = (0..n)
-        .map(|_| Vec3::new(rng.random(), rng.random(), rng.random()) * side)
-        .collect();
+    let pts = (0..n).map(|_| Vec3::new(rng.random(), rng.random(), rng.random()) * side).collect();
     (pts, 2.6)
 }
 
 fn config(radius: f64) -> GridConfig {
-    GridConfig {
-        radius,
-        dim: 3,
-        domain: None,
-        periodic: [false; 3],
-    }
+    GridConfig { radius, dim: 3, domain: None, periodic: [false; 3] }
 }
 
 fn bench(c: &mut Criterion) {
@@ -37,10 +30,7 @@ fn bench(c: &mut Criterion) {
         group.throughput(Throughput::Elements(n as u64));
         group.sample_size(10);
         for threads in [1usize, 2] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             let mut grid = NeighborGrid::new(config(radius)).unwrap();
             pool.install(|| grid.update_single(&pts));
             group.bench_function(BenchmarkId::new("build", threads), |b| {
@@ -73,10 +63,7 @@ fn bench(c: &mut Criterion) {
                             .into_par_iter()
                             .map(|i| {
                                 let xi = pts[i];
-                                list.of(i)
-                                    .iter()
-                                    .map(|&j| (pts[j as usize] - xi).norm())
-                                    .sum::<f64>()
+                                list.of(i).iter().map(|&j| (pts[j as usize] - xi).norm()).sum::<f64>()
                             })
                             .sum::<f64>()
                     })

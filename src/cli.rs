@@ -1,17 +1,13 @@
 //! The `fissure` command line (`run`, `check`, `info`), as a library function so that the Rust binary and the
 //! Python console script are the same program.
 
-use clap::{Parser, Subcommand};
 use crate::run::{Progress, RunError, RunOptions};
 use crate::scenario;
+use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
 #[derive(Parser)]
-#[command(
-    name = "fissure",
-    version,
-    about = "SPH solver for fluid-filled thin shells: impact, tearing, leaks"
-)]
+#[command(name = "fissure", version, about = "SPH solver for fluid-filled thin shells: impact, tearing, leaks")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -53,49 +49,25 @@ where
         }
     };
     match cli.command {
-        Command::Run {
-            scenario,
-            output,
-            threads,
-            quiet,
-        } => {
+        Command::Run { scenario, output, threads, quiet } => {
             let mut scene = match scenario::load_file(&scenario) {
                 Ok(s) => s,
                 Err(e) => return scenario_error(e),
             };
             let output = output.unwrap_or_else(|| {
-                let stem = scenario
-                    .file_stem()
-                    .map(|s| s.to_os_string())
-                    .unwrap_or_else(|| "out".into());
+                let stem = scenario.file_stem().map(|s| s.to_os_string()).unwrap_or_else(|| "out".into());
                 PathBuf::from(stem).with_extension("h5")
             });
-            let progress = if quiet {
-                Progress::Quiet
-            } else {
-                Progress::Auto
-            };
-            let opts = RunOptions {
-                output,
-                threads,
-                progress,
-            };
+            let progress = if quiet { Progress::Quiet } else { Progress::Auto };
+            let opts = RunOptions { output, threads, progress };
             match crate::run::run(&mut scene, &opts) {
                 Ok(summary) => {
                     println!("{summary}");
                     0
                 }
-                Err(RunError::Simulation {
-                    error,
-                    time,
-                    output,
-                    summary,
-                }) => {
+                Err(RunError::Simulation { error, time, output, summary }) => {
                     eprintln!("error: the run failed: {error}");
-                    eprintln!(
-                        "  results up to t = {time:.6e} s are in {} (marked failed)",
-                        output.display()
-                    );
+                    eprintln!("  results up to t = {time:.6e} s are in {} (marked failed)", output.display());
                     println!("{summary}");
                     1
                 }
@@ -150,11 +122,7 @@ fn scenario_error(e: scenario::ScenarioError) -> i32 {
     let n = e.diagnostics.len();
     eprintln!(
         "error: {} in {}: nothing was run",
-        if n == 1 {
-            "1 problem".to_string()
-        } else {
-            format!("{n} problems")
-        },
+        if n == 1 { "1 problem".to_string() } else { format!("{n} problems") },
         e.path.display()
     );
     2

@@ -21,22 +21,10 @@ pub enum Reduction {
 
 #[derive(Clone, Debug, PartialEq)]
 pub enum ProbeKind {
-    Particle {
-        index: usize,
-    },
-    Point {
-        point: Vec3,
-    },
-    Line {
-        start: Vec3,
-        end: Vec3,
-        samples: usize,
-    },
-    Region {
-        min: Vec3,
-        max: Vec3,
-        reduce: Reduction,
-    },
+    Particle { index: usize },
+    Point { point: Vec3 },
+    Line { start: Vec3, end: Vec3, samples: usize },
+    Region { min: Vec3, max: Vec3, reduce: Reduction },
 }
 
 /// A checked probe.
@@ -66,15 +54,7 @@ impl Probe {
         kind: ProbeKind,
         dim: usize,
     ) -> Self {
-        Self {
-            name,
-            body,
-            field,
-            vector,
-            component,
-            kind,
-            dim,
-        }
+        Self { name, body, field, vector, component, kind, dim }
     }
 
     /// Column names of the series, starting with `time`.
@@ -83,9 +63,7 @@ impl Probe {
         let value_names: Vec<String> = if self.field == "count" {
             vec!["count".into()]
         } else if self.vector && self.component.is_none() {
-            (0..self.dim)
-                .map(|a| format!("{}.{}", self.field, AXES[a]))
-                .collect()
+            (0..self.dim).map(|a| format!("{}.{}", self.field, AXES[a])).collect()
         } else {
             match self.component {
                 Some(3) => vec![format!("{}.norm", self.field)],
@@ -108,15 +86,8 @@ impl Probe {
     pub fn sample(&self, world: &World, kernel: &Kernel) -> Vec<f64> {
         let body = &world.bodies[self.body];
         let fields = body.fields();
-        let field = fields
-            .iter()
-            .find(|(n, _)| *n == self.field)
-            .map(|(_, f)| *f);
-        let ncomp = if self.vector && self.component.is_none() {
-            self.dim
-        } else {
-            1
-        };
+        let field = fields.iter().find(|(n, _)| *n == self.field).map(|(_, f)| *f);
+        let ncomp = if self.vector && self.component.is_none() { self.dim } else { 1 };
         let value = |f: &FieldRef, i: usize, k: usize| -> f64 {
             match (self.vector, self.component) {
                 (true, Some(3)) => (0..3).map(|c| f.get(i, c).powi(2)).sum::<f64>().sqrt(),
@@ -140,9 +111,7 @@ impl Probe {
                     }
                 }
             }
-            acc.iter()
-                .map(|a| if wsum > 0.0 { a / wsum } else { f64::NAN })
-                .collect()
+            acc.iter().map(|a| if wsum > 0.0 { a / wsum } else { f64::NAN }).collect()
         };
         match &self.kind {
             ProbeKind::Particle { index } => {
@@ -150,11 +119,7 @@ impl Probe {
                 (0..ncomp).map(|k| value(&f, *index, k)).collect()
             }
             ProbeKind::Point { point } => interp(point, &field.expect("checked")),
-            ProbeKind::Line {
-                start,
-                end,
-                samples,
-            } => {
+            ProbeKind::Line { start, end, samples } => {
                 let f = field.expect("checked");
                 (0..*samples)
                     .map(|k| {

@@ -65,28 +65,14 @@ impl std::fmt::Display for RunSummary {
             self.wall.as_secs_f64(),
             self.threads
         )?;
-        writeln!(
-            f,
-            "  {} particles, {:.3e} particle-steps/s",
-            self.particles,
-            self.particle_steps_per_second()
-        )?;
+        writeln!(f, "  {} particles, {:.3e} particle-steps/s", self.particles, self.particle_steps_per_second())?;
         writeln!(
             f,
             "  energy [J]: kinetic {:.6e}, internal {:.6e}, dissipated {:.6e}, external work {:.6e}",
             e.kinetic, e.internal, e.dissipated, e.external_work
         )?;
-        writeln!(
-            f,
-            "  energy balance error {:.3e} J ({:.3e} relative)",
-            self.balance_error, self.balance_error_rel
-        )?;
-        write!(
-            f,
-            "  output {} ({} frames)",
-            self.output.display(),
-            self.frames
-        )
+        writeln!(f, "  energy balance error {:.3e} J ({:.3e} relative)", self.balance_error, self.balance_error_rel)?;
+        write!(f, "  output {} ({} frames)", self.output.display(), self.frames)
     }
 }
 
@@ -95,12 +81,7 @@ pub enum RunError {
     #[error(transparent)]
     Output(#[from] OutputError),
     #[error("{error}\n  output up to t = {time:.6e} s kept in {} (marked failed)", output.display())]
-    Simulation {
-        error: Box<SimError>,
-        time: f64,
-        output: PathBuf,
-        summary: Box<RunSummary>,
-    },
+    Simulation { error: Box<SimError>, time: f64, output: PathBuf, summary: Box<RunSummary> },
     #[error("cannot start {threads} threads: {message}")]
     Threads { threads: usize, message: String },
 }
@@ -111,10 +92,7 @@ pub fn run(scene: &mut Scene, opts: &RunOptions) -> Result<RunSummary, RunError>
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .map_err(|e| RunError::Threads {
-            threads,
-            message: e.to_string(),
-        })?;
+        .map_err(|e| RunError::Threads { threads, message: e.to_string() })?;
     pool.install(|| run_in_pool(scene, opts, pool.current_num_threads()))
 }
 
@@ -140,11 +118,7 @@ impl Clock {
     }
 }
 
-fn run_in_pool(
-    scene: &mut Scene,
-    opts: &RunOptions,
-    threads: usize,
-) -> Result<RunSummary, RunError> {
+fn run_in_pool(scene: &mut Scene, opts: &RunOptions, threads: usize) -> Result<RunSummary, RunError> {
     let meta = RunMeta {
         version: env!("CARGO_PKG_VERSION").to_string(),
         scenario_text: scene.source_text.clone(),
@@ -170,25 +144,15 @@ fn run_in_pool(
     let end = scene.settings.end_time;
     let steps0 = scene.world.step;
     let mut tracker = EnergyTracker::default();
-    let mut frames = Clock {
-        interval: scene.settings.output_interval,
-        next: 0,
-    };
-    let mut series = Clock {
-        interval: scene.settings.series_interval,
-        next: 0,
-    };
+    let mut frames = Clock { interval: scene.settings.output_interval, next: 0 };
+    let mut series = Clock { interval: scene.settings.series_interval, next: 0 };
     let mut reporter = Reporter::new(opts.progress, end, scene.world.particle_count());
     let mut last_dt = 0.0;
 
     let result: Result<(), SimError> = (|| {
         scene.init()?;
         // times closer than this are the same output time
-        let tol = 1e-9
-            * scene
-                .settings
-                .output_interval
-                .min(scene.settings.series_interval);
+        let tol = 1e-9 * scene.settings.output_interval.min(scene.settings.series_interval);
         loop {
             let t = scene.world.time;
             let at_end = t >= end - tol;
@@ -242,13 +206,7 @@ fn run_in_pool(
 }
 
 fn output_failure(t: f64) -> impl Fn(OutputError) -> SimError {
-    move |e| SimError::Stage {
-        stage: "output".into(),
-        time: t,
-        body: None,
-        particle: None,
-        message: e.to_string(),
-    }
+    move |e| SimError::Stage { stage: "output".into(), time: t, body: None, particle: None, message: e.to_string() }
 }
 
 /// Tracks the energy balance against its initial value and the largest energy seen.
@@ -262,9 +220,7 @@ impl EnergyTracker {
     fn observe(&mut self, e: &Energies) {
         let b = e.balance();
         self.initial.get_or_insert(b);
-        self.scale = self
-            .scale
-            .max(e.kinetic.abs() + e.internal.abs() + e.dissipated.abs() + e.external_work.abs());
+        self.scale = self.scale.max(e.kinetic.abs() + e.internal.abs() + e.dissipated.abs() + e.external_work.abs());
     }
     fn error(&self, e: &Energies) -> f64 {
         e.balance() - self.initial.unwrap_or(e.balance())
@@ -287,21 +243,17 @@ fn write_series(
     let t = scene.world.time;
     let e = scene.energies();
     tracker.observe(&e);
-    out.append_series(
-        "energy",
-        &[
-            t,
-            e.kinetic,
-            e.internal,
-            e.dissipated,
-            e.external_work,
-            tracker.error(&e),
-        ],
-    )?;
+    out.append_series("energy", &[t, e.kinetic, e.internal, e.dissipated, e.external_work, tracker.error(&e)])?;
     let mut masses = vec![t];
     masses.extend(scene.world.bodies.iter().map(|b| b.particles.total_mass()));
     out.append_series("mass", &masses)?;
     out.append_series("timestep", &[t, dt, scene.world.step as f64])?;
+    let monitors = scene.monitors();
+    if !monitors.is_empty() {
+        let mut row = vec![t];
+        row.extend(monitors.into_iter().map(|(_, v)| v));
+        out.append_series("monitors", &row)?;
+    }
     for p in &scene.probes {
         let mut row = vec![t];
         row.extend(p.sample(&scene.world, &scene.kernel));
@@ -311,8 +263,7 @@ fn write_series(
 }
 
 fn write_frame(scene: &Scene, out: &mut OutputWriter) -> Result<(), OutputError> {
-    let fields: Vec<Vec<(&'static str, FieldRef)>> =
-        scene.world.bodies.iter().map(|b| b.fields()).collect();
+    let fields: Vec<Vec<(&'static str, FieldRef)>> = scene.world.bodies.iter().map(|b| b.fields()).collect();
     let frames: Vec<BodyFrame> = scene
         .world
         .bodies
@@ -360,34 +311,17 @@ impl Reporter {
         });
         let log = matches!(mode, Progress::Log) || (mode == Progress::Auto && !tty);
         let now = Instant::now();
-        Self {
-            bar,
-            log,
-            end,
-            particles,
-            started: now,
-            last_log: now,
-            next_fraction: 0.1,
-        }
+        Self { bar, log, end, particles, started: now, last_log: now, next_fraction: 0.1 }
     }
 
     fn update(&mut self, t: f64, steps: u64, dt: f64) {
         let fraction = (t / self.end).clamp(0.0, 1.0);
         if let Some(b) = &self.bar {
             b.set_position((fraction * 1000.0) as u64);
-            b.set_message(format!(
-                "t={t:.4e} s  steps={steps}  dt={dt:.3e}  n={}",
-                self.particles
-            ));
-        } else if self.log
-            && (fraction >= self.next_fraction || self.last_log.elapsed().as_secs() >= 10)
-        {
+            b.set_message(format!("t={t:.4e} s  steps={steps}  dt={dt:.3e}  n={}", self.particles));
+        } else if self.log && (fraction >= self.next_fraction || self.last_log.elapsed().as_secs() >= 10) {
             let wall = self.started.elapsed().as_secs_f64();
-            let eta = if fraction > 0.0 {
-                wall * (1.0 - fraction) / fraction
-            } else {
-                f64::NAN
-            };
+            let eta = if fraction > 0.0 { wall * (1.0 - fraction) / fraction } else { f64::NAN };
             eprintln!(
                 "fissure: {:5.1}%  t = {t:.4e} s  steps {steps}  dt {dt:.3e} s  {} particles  wall {wall:.1} s  eta {eta:.1} s",
                 fraction * 100.0,

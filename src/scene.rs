@@ -33,35 +33,19 @@ impl Scene {
     ) -> Self {
         if schedule.needs_grid() {
             // one grid for the whole scene, over the bodies some stage needs, sized for the widest kernel
-            let mut ids: Vec<usize> = schedule
-                .stages()
-                .iter()
-                .flat_map(|s| s.neighbour_bodies())
-                .collect();
-            ids.sort_unstable();
-            ids.dedup();
-            let radius = ids
-                .iter()
-                .map(|&b| kernel.radius(world.bodies[b].smoothing_length))
-                .fold(0.0, f64::max);
-            let config = GridConfig {
-                radius,
-                dim: world.dim,
-                domain: None,
-                periodic: [false; 3],
-            };
+            // in order of first appearance: a stage may rely on the order it asked for
+            let mut ids: Vec<usize> = Vec::new();
+            for b in schedule.stages().iter().flat_map(|s| s.neighbour_bodies()) {
+                if !ids.contains(&b) {
+                    ids.push(b);
+                }
+            }
+            let radius = ids.iter().map(|&b| kernel.radius(world.bodies[b].smoothing_length)).fold(0.0, f64::max);
+            let config = GridConfig { radius, dim: world.dim, domain: None, periodic: [false; 3] };
             world.grid = NeighborGrid::new(config).ok();
             world.grid_bodies = ids;
         }
-        Self {
-            settings,
-            world,
-            schedule,
-            probes,
-            kernel,
-            source_text,
-            source_path,
-        }
+        Self { settings, world, schedule, probes, kernel, source_text, source_path }
     }
 
     pub fn time(&self) -> f64 {
@@ -79,11 +63,7 @@ impl Scene {
         let remaining = until - self.world.time;
         // split what is left before `until` into equal steps no longer than the stable one
         let n = (remaining / stable - 1e-9).ceil().max(1.0);
-        let dt = if remaining <= stable {
-            remaining
-        } else {
-            remaining / n
-        };
+        let dt = if remaining <= stable { remaining } else { remaining / n };
         self.schedule.step(&mut self.world, dt)?;
         if (self.world.time - until).abs() <= 1e-6 * dt {
             self.world.time = until;
@@ -93,11 +73,7 @@ impl Scene {
 
     /// One step (of the policy's size, bounded by the end time).
     pub fn step(&mut self) -> Result<f64, SimError> {
-        self.step_until(
-            self.settings
-                .end_time
-                .max(self.world.time + f64::MIN_POSITIVE),
-        )
+        self.step_until(self.settings.end_time.max(self.world.time + f64::MIN_POSITIVE))
     }
 
     pub fn energies(&self) -> Energies {
@@ -106,26 +82,25 @@ impl Scene {
 
     /// Series that every run writes, beside the probes: name and columns.
     pub fn global_series(&self) -> Vec<(String, Vec<String>)> {
-        let energy = [
-            "time",
-            "kinetic",
-            "internal",
-            "dissipated",
-            "external_work",
-            "balance_error",
-        ];
+        let energy = ["time", "kinetic", "internal", "dissipated", "external_work", "balance_error"];
         let mut mass = vec!["time".to_string()];
         mass.extend(self.world.bodies.iter().map(|b| b.name.clone()));
-        vec![
-            (
-                "energy".into(),
-                energy.iter().map(|s| s.to_string()).collect(),
-            ),
+        let mut series = vec![
+            ("energy".into(), energy.iter().map(|s| s.to_string()).collect()),
             ("mass".into(), mass),
-            (
-                "timestep".into(),
-                vec!["time".into(), "dt".into(), "steps".into()],
-            ),
-        ]
+            ("timestep".into(), vec!["time".into(), "dt".into(), "steps".into()]),
+        ];
+        let monitors = self.monitors();
+        if !monitors.is_empty() {
+            let mut cols = vec!["time".to_string()];
+            cols.extend(monitors.into_iter().map(|(n, _)| n));
+            series.push(("monitors".into(), cols));
+        }
+        series
+    }
+
+    /// Every stage's named diagnostics, in schedule order.
+    pub fn monitors(&self) -> Vec<(String, f64)> {
+        self.schedule.stages().iter().flat_map(|s| s.monitors(&self.world)).collect()
     }
 }

@@ -51,10 +51,7 @@ fn free_flight_is_the_exact_parabola() {
         assert!((v - (v0 + g * t)).norm() < 1e-12, "velocity at t={t}");
     }
     // velocity Verlet integrates constant accelerations exactly: only round-off remains
-    assert!(
-        worst < 1e-12,
-        "largest deviation from the parabola {worst:e} m"
-    );
+    assert!(worst < 1e-12, "largest deviation from the parabola {worst:e} m");
 }
 
 #[test]
@@ -69,20 +66,13 @@ fn probe_series_in_the_output_is_the_parabola_and_energy_balances() {
     for r in &rows {
         let t = r[0];
         let exact = x0 + Vec3::new(1.5, -0.5, 4.0) * t + Vec3::new(0.0, 0.0, -9.81) * (0.5 * t * t);
-        assert!(
-            (Vec3::new(r[1], r[2], r[3]) - exact).norm() < 1e-12,
-            "t = {t}"
-        );
+        assert!((Vec3::new(r[1], r[2], r[3]) - exact).norm() < 1e-12, "t = {t}");
     }
     let energy = read_series(&dir.path().join("throw.h5"), "energy");
     let ke0 = energy[0][1];
     for r in &energy {
         // kinetic − work of gravity is conserved to round-off in free flight
-        assert!(
-            (r[1] - r[4] - ke0).abs() < 1e-10 * ke0,
-            "t = {}: {r:?}",
-            r[0]
-        );
+        assert!((r[1] - r[4] - ke0).abs() < 1e-10 * ke0, "t = {}: {r:?}", r[0]);
         assert!(r[5].abs() < 1e-10 * ke0);
     }
 }
@@ -124,26 +114,13 @@ fn bouncing_balances_energy_and_never_crosses_the_floor() {
         let mut s = scene(&bouncing(e, 1e-3));
         let summary = run(&mut s, dir.path(), "bounce", None);
         let energy = read_series(&dir.path().join("bounce.h5"), "energy");
-        let scale = energy
-            .iter()
-            .map(|r| r[1] + r[3] + r[4].abs())
-            .fold(0.0, f64::max);
+        let scale = energy.iter().map(|r| r[1] + r[3] + r[4].abs()).fold(0.0, f64::max);
         let worst = energy.iter().map(|r| r[5].abs()).fold(0.0, f64::max) / scale;
-        assert!(
-            worst < 1e-3,
-            "restitution {e}: balance error {worst:e} of the energy scale"
-        );
+        assert!(worst < 1e-3, "restitution {e}: balance error {worst:e} of the energy scale");
         if e < 1.0 {
-            assert!(
-                energy.last().unwrap()[3] > 0.1 * scale,
-                "inelastic bounces dissipate energy"
-            );
+            assert!(energy.last().unwrap()[3] > 0.1 * scale, "inelastic bounces dissipate energy");
         }
-        assert!(s.world.bodies[0]
-            .particles
-            .position
-            .iter()
-            .all(|p| p.z >= 0.0));
+        assert!(s.world.bodies[0].particles.position.iter().all(|p| p.z >= 0.0));
         assert!(summary.balance_error_rel.abs() < 1e-3);
     }
 }
@@ -162,8 +139,5 @@ fn bounce_energy_error_shrinks_with_the_step() {
         worst
     };
     let (coarse, fine) = (err(2e-3), err(5e-4));
-    assert!(
-        fine < 0.5 * coarse,
-        "energy error does not converge: {coarse:e} at 2e-3 s, {fine:e} at 5e-4 s"
-    );
+    assert!(fine < 0.5 * coarse, "energy error does not converge: {coarse:e} at 2e-3 s, {fine:e} at 5e-4 s");
 }

@@ -54,9 +54,7 @@ impl Sample {
         let k = k as f64;
         Self {
             shell_pos: (0..4).map(|i| Vector3::new(i as f64, k, -k)).collect(),
-            shell_vel: (0..4)
-                .map(|i| Vector3::new(0.5 * k, i as f64, 1.0))
-                .collect(),
+            shell_vel: (0..4).map(|i| Vector3::new(0.5 * k, i as f64, 1.0)).collect(),
             shell_thickness: (0..4).map(|i| 1e-3 * (i as f64 + k)).collect(),
             shell_id: vec![10, 11, 12, 13],
             fluid_pos: Vec::new(),
@@ -94,18 +92,12 @@ fn out_path(dir: &tempfile::TempDir) -> PathBuf {
 
 /// Writes the series declarations and `frames` frames with series rows.
 fn write_run(writer: &mut OutputWriter, frames: usize) {
-    writer
-        .declare_series("energy", &["time", "kinetic", "internal"])
-        .unwrap();
+    writer.declare_series("energy", &["time", "kinetic", "internal"]).unwrap();
     writer.declare_series("leak", &["time", "mass"]).unwrap();
     for (k, &t) in TIMES.iter().enumerate().take(frames) {
         let sample = Sample::new(k);
-        writer
-            .write_frame(t, 100 * k as u64, &sample.bodies())
-            .unwrap();
-        writer
-            .append_series("energy", &[t, k as f64, 2.0 * k as f64])
-            .unwrap();
+        writer.write_frame(t, 100 * k as u64, &sample.bodies()).unwrap();
+        writer.append_series("energy", &[t, k as f64, 2.0 * k as f64]).unwrap();
         writer.append_series("leak", &[t, 0.1 * k as f64]).unwrap();
     }
 }
@@ -133,10 +125,7 @@ fn has_attr(loc: &Location, key: &str) -> bool {
 fn read_vectors(file: &File, path: &str) -> Vec<[f64; 3]> {
     let data = file.dataset(path).unwrap().read_2d::<f64>().unwrap();
     assert_eq!(data.ncols(), 3, "{path}");
-    data.rows()
-        .into_iter()
-        .map(|r| [r[0], r[1], r[2]])
-        .collect()
+    data.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect()
 }
 
 fn as_arrays(v: &[Vector3<f64>]) -> Vec<[f64; 3]> {
@@ -167,14 +156,8 @@ fn check_frames(file: &File, frames: usize) {
         assert_eq!(members(file, &format!("frames/{k:06}")), ["fluid", "shell"]);
 
         let base = format!("frames/{k:06}/shell");
-        assert_eq!(
-            read_vectors(file, &format!("{base}/position")),
-            as_arrays(&sample.shell_pos)
-        );
-        assert_eq!(
-            read_vectors(file, &format!("{base}/velocity")),
-            as_arrays(&sample.shell_vel)
-        );
+        assert_eq!(read_vectors(file, &format!("{base}/position")), as_arrays(&sample.shell_pos));
+        assert_eq!(read_vectors(file, &format!("{base}/velocity")), as_arrays(&sample.shell_vel));
         let thickness = file.dataset(&format!("{base}/thickness")).unwrap();
         assert_eq!(thickness.shape(), [4]);
         assert!(thickness.dtype().unwrap().is::<f64>());
@@ -184,14 +167,8 @@ fn check_frames(file: &File, frames: usize) {
         assert_eq!(id.read_raw::<i64>().unwrap(), sample.shell_id);
 
         let fluid = format!("frames/{k:06}/fluid");
-        assert_eq!(
-            file.dataset(&format!("{fluid}/position")).unwrap().shape(),
-            [0, 3]
-        );
-        assert_eq!(
-            file.dataset(&format!("{fluid}/density")).unwrap().shape(),
-            [0]
-        );
+        assert_eq!(file.dataset(&format!("{fluid}/position")).unwrap().shape(), [0, 3]);
+        assert_eq!(file.dataset(&format!("{fluid}/density")).unwrap().shape(), [0]);
     }
 }
 
@@ -266,10 +243,7 @@ fn dropped_writer_leaves_readable_incomplete_file() {
     check_series(&file, 2);
 
     let summary = describe(&path).unwrap();
-    assert!(
-        summary.contains("INCOMPLETE: run did not finish"),
-        "{summary}"
-    );
+    assert!(summary.contains("INCOMPLETE: run did not finish"), "{summary}");
 }
 
 #[test]
@@ -290,10 +264,7 @@ fn failed_run_stores_message() {
     check_frames(&file, 1);
 
     let summary = describe(&path).unwrap();
-    assert!(
-        summary.contains("INCOMPLETE: run did not finish"),
-        "{summary}"
-    );
+    assert!(summary.contains("INCOMPLETE: run did not finish"), "{summary}");
     assert!(summary.contains(message), "{summary}");
 }
 
@@ -303,9 +274,7 @@ fn append_series_rejects_wrong_row_length() {
     let dir = tempfile::tempdir().unwrap();
     let path = out_path(&dir);
     let mut writer = OutputWriter::create(&path, &meta()).unwrap();
-    writer
-        .declare_series("energy", &["time", "kinetic"])
-        .unwrap();
+    writer.declare_series("energy", &["time", "kinetic"]).unwrap();
     writer.append_series("energy", &[0.0, 1.0]).unwrap();
     let err = writer.append_series("energy", &[0.0]).unwrap_err();
     assert!(matches!(err, OutputError::Invalid { .. }), "{err}");
@@ -333,44 +302,23 @@ fn invalid_frames_write_nothing() {
     let short = vec![1.0];
     let scalar_pos = vec![0.0; 2];
     let frames = [
+        vec![BodyFrame { name: "a", fields: vec![("mass", FieldData::Scalar(&scalar_pos))] }],
+        vec![BodyFrame { name: "a", fields: vec![("position", FieldData::Scalar(&scalar_pos))] }],
         vec![BodyFrame {
             name: "a",
-            fields: vec![("mass", FieldData::Scalar(&scalar_pos))],
-        }],
-        vec![BodyFrame {
-            name: "a",
-            fields: vec![("position", FieldData::Scalar(&scalar_pos))],
-        }],
-        vec![BodyFrame {
-            name: "a",
-            fields: vec![
-                ("position", FieldData::Vector(&pos)),
-                ("mass", FieldData::Scalar(&short)),
-            ],
+            fields: vec![("position", FieldData::Vector(&pos)), ("mass", FieldData::Scalar(&short))],
         }],
         vec![
-            BodyFrame {
-                name: "a",
-                fields: vec![("position", FieldData::Vector(&pos))],
-            },
-            BodyFrame {
-                name: "a",
-                fields: vec![("position", FieldData::Vector(&pos))],
-            },
+            BodyFrame { name: "a", fields: vec![("position", FieldData::Vector(&pos))] },
+            BodyFrame { name: "a", fields: vec![("position", FieldData::Vector(&pos))] },
         ],
-        vec![BodyFrame {
-            name: "a/b",
-            fields: vec![("position", FieldData::Vector(&pos))],
-        }],
+        vec![BodyFrame { name: "a/b", fields: vec![("position", FieldData::Vector(&pos))] }],
     ];
     for bodies in &frames {
         let err = writer.write_frame(0.0, 0, bodies).unwrap_err();
         assert!(matches!(err, OutputError::Invalid { .. }), "{err}");
     }
-    let ok = [BodyFrame {
-        name: "a",
-        fields: vec![("position", FieldData::Vector(&pos))],
-    }];
+    let ok = [BodyFrame { name: "a", fields: vec![("position", FieldData::Vector(&pos))] }];
     assert!(writer.write_frame(f64::NAN, 0, &ok).is_err());
     assert_eq!(writer.frame_count(), 0);
     writer.write_frame(0.0, 0, &ok).unwrap();
@@ -426,17 +374,10 @@ fn check_xml_nesting(xml: &str) -> Vec<String> {
         if tag.starts_with('?') || tag.starts_with('!') {
             continue;
         }
-        let name: String = tag
-            .trim_start_matches('/')
-            .chars()
-            .take_while(|c| !c.is_whitespace() && *c != '/')
-            .collect();
+        let name: String =
+            tag.trim_start_matches('/').chars().take_while(|c| !c.is_whitespace() && *c != '/').collect();
         if tag.starts_with('/') {
-            assert_eq!(
-                stack.pop().as_deref(),
-                Some(name.as_str()),
-                "mismatched </{name}>"
-            );
+            assert_eq!(stack.pop().as_deref(), Some(name.as_str()), "mismatched </{name}>");
         } else if !tag.ends_with('/') {
             stack.push(name.clone());
         }
@@ -463,16 +404,10 @@ fn xdmf_sidecar_references_every_frame() {
     let tags = check_xml_nesting(&xml);
     assert_eq!(tags.iter().filter(|t| *t == "Time").count(), 3);
     for (k, t) in TIMES.iter().enumerate() {
-        assert!(
-            xml.contains(&format!("<Time Value=\"{t:?}\"/>")),
-            "time {t}"
-        );
+        assert!(xml.contains(&format!("<Time Value=\"{t:?}\"/>")), "time {t}");
         let frame = format!("out.h5:/frames/{k:06}/shell");
         for field in ["position", "velocity", "thickness", "id"] {
-            assert!(
-                xml.contains(&format!(">{frame}/{field}</DataItem>")),
-                "{frame}/{field}"
-            );
+            assert!(xml.contains(&format!(">{frame}/{field}</DataItem>")), "{frame}/{field}");
         }
     }
     assert!(xml.contains(r#"CollectionType="Temporal""#));
@@ -528,14 +463,8 @@ fn describe_reads_file_of_live_writer() {
     let mut writer = OutputWriter::create(&path, &meta()).unwrap();
     write_run(&mut writer, 1);
     let summary = describe(&path).unwrap();
-    assert!(
-        summary.contains("INCOMPLETE: run did not finish (status: running)"),
-        "{summary}"
-    );
-    assert!(
-        summary.contains("frames: 1 (time 0.0 s .. 0.0 s)"),
-        "{summary}"
-    );
+    assert!(summary.contains("INCOMPLETE: run did not finish (status: running)"), "{summary}");
+    assert!(summary.contains("frames: 1 (time 0.0 s .. 0.0 s)"), "{summary}");
     let sample = Sample::new(1);
     writer.write_frame(TIMES[1], 100, &sample.bodies()).unwrap();
     writer.finish(RunStatus::Complete).unwrap();
@@ -580,10 +509,7 @@ fn killed_run_keeps_flushed_frames() {
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&child.stderr);
-    assert!(
-        !child.status.success(),
-        "the child was expected to abort: {stderr}"
-    );
+    assert!(!child.status.success(), "the child was expected to abort: {stderr}");
     assert!(path.exists(), "the child wrote no file: {stderr}");
 
     let file = File::open(&path).unwrap();
@@ -593,14 +519,6 @@ fn killed_run_keeps_flushed_frames() {
     check_series(&file, 2);
     drop(file);
     let xml = std::fs::read_to_string(dir.path().join("out.xmf")).unwrap();
-    assert_eq!(
-        check_xml_nesting(&xml)
-            .iter()
-            .filter(|t| *t == "Time")
-            .count(),
-        2
-    );
-    assert!(describe(&path)
-        .unwrap()
-        .contains("INCOMPLETE: run did not finish"));
+    assert_eq!(check_xml_nesting(&xml).iter().filter(|t| *t == "Time").count(), 2);
+    assert!(describe(&path).unwrap().contains("INCOMPLETE: run did not finish"));
 }

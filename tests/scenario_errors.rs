@@ -30,10 +30,7 @@ quantity = "velocity.z"
 
 /// Replaces `from` by `to` in the good scenario, loads it, and returns the error text and first location.
 fn broken(from: &str, to: &str) -> (String, usize, usize, String) {
-    assert!(
-        GOOD.contains(from),
-        "test setup: `{from}` not in the scenario"
-    );
+    assert!(GOOD.contains(from), "test setup: `{from}` not in the scenario");
     let text = GOOD.replacen(from, to, 1);
     let err = match fissure::scenario::load_str(&text, Path::new("bad.toml")) {
         Ok(_) => panic!("scenario with `{to}` was accepted"),
@@ -83,16 +80,9 @@ fn wrong_type() {
 #[test]
 fn out_of_range_values() {
     let (msg, line, col, key) = broken("spacing = 0.1", "spacing = -0.1");
-    assert_eq!(
-        (line, col, key.as_str()),
-        (14, 11, "body[0].spacing"),
-        "{msg}"
-    );
+    assert_eq!((line, col, key.as_str()), (14, 11, "body[0].spacing"), "{msg}");
     assert!(msg.contains("positive"), "{msg}");
-    let (msg, _, _, key) = broken(
-        "output_interval = 0.05",
-        "output_interval = 0.05\ncourant = 1.5",
-    );
+    let (msg, _, _, key) = broken("output_interval = 0.05", "output_interval = 0.05\ncourant = 1.5");
     assert_eq!(key, "simulation.courant", "{msg}");
     let (msg, _, _, key) = broken("gravity = [0.0, 0.0, -9.81]", "gravity = [0.0, -9.81]");
     assert_eq!(key, "simulation.gravity", "{msg}");
@@ -102,11 +92,7 @@ fn out_of_range_values() {
 #[test]
 fn unknown_material_and_body_references() {
     let (msg, line, col, key) = broken("material = \"m\"", "material = \"steel\"");
-    assert_eq!(
-        (line, col, key.as_str()),
-        (13, 12, "body[0].material"),
-        "{msg}"
-    );
+    assert_eq!((line, col, key.as_str()), (13, 12, "body[0].material"), "{msg}");
     assert!(msg.contains("no [[material]] named `steel`"), "{msg}");
     assert!(msg.contains("defined materials: m"), "{msg}");
     let (msg, line, _, key) = broken("body = \"b\"", "body = \"c\"");
@@ -138,14 +124,8 @@ fn unimplemented_kind_says_so() {
 
 #[test]
 fn all_problems_are_reported_at_once() {
-    let text = GOOD.replacen("spacing = 0.1", "spacing = 0.0", 1).replacen(
-        "material = \"m\"",
-        "material = \"x\"",
-        1,
-    );
-    let err = fissure::scenario::load_str(&text, Path::new("bad.toml"))
-        .err()
-        .unwrap();
+    let text = GOOD.replacen("spacing = 0.1", "spacing = 0.0", 1).replacen("material = \"m\"", "material = \"x\"", 1);
+    let err = fissure::scenario::load_str(&text, Path::new("bad.toml")).err().unwrap();
     assert_eq!(err.diagnostics.len(), 2, "{err}");
 }
 
@@ -153,28 +133,14 @@ fn all_problems_are_reported_at_once() {
 fn cli_refuses_bad_scenarios_without_touching_existing_output() {
     let dir = tempfile::tempdir().unwrap();
     let scen = dir.path().join("bad.toml");
-    std::fs::write(
-        &scen,
-        GOOD.replacen("material = \"m\"", "material = \"steel\"", 1),
-    )
-    .unwrap();
+    std::fs::write(&scen, GOOD.replacen("material = \"m\"", "material = \"steel\"", 1)).unwrap();
     let out = dir.path().join("result.h5");
     std::fs::write(&out, b"an earlier result").unwrap();
     let exe = env!("CARGO_BIN_EXE_fissure");
-    for args in [
-        vec![
-            "run",
-            scen.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-            "-q",
-        ],
-        vec!["check", scen.to_str().unwrap()],
-    ] {
-        let o = std::process::Command::new(exe)
-            .args(&args)
-            .output()
-            .unwrap();
+    for args in
+        [vec!["run", scen.to_str().unwrap(), "-o", out.to_str().unwrap(), "-q"], vec!["check", scen.to_str().unwrap()]]
+    {
+        let o = std::process::Command::new(exe).args(&args).output().unwrap();
         assert_eq!(o.status.code(), Some(2), "{args:?}");
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(err.contains("bad.toml:13:12"), "{err}");

@@ -11,23 +11,11 @@ fn one_and_two_threads_give_identical_results() {
     for threads in [1, 2] {
         let mut s = common::scene(&text);
         common::run(&mut s, dir.path(), &format!("t{threads}"), Some(threads));
-        let pos: Vec<[f64; 3]> = s.world.bodies[0]
-            .particles
-            .position
-            .iter()
-            .map(|p| [p.x, p.y, p.z])
-            .collect();
+        let pos: Vec<[f64; 3]> = s.world.bodies[0].particles.position.iter().map(|p| [p.x, p.y, p.z]).collect();
         let energy = common::read_series(&dir.path().join(format!("t{threads}.h5")), "energy");
         results.push((pos, energy));
     }
-    assert!(
-        results[0].0 == results[1].0,
-        "positions differ between 1 and 2 threads"
-    );
+    assert!(results[0].0 == results[1].0, "positions differ between 1 and 2 threads");
     let bits = |e: &Vec<Vec<f64>>| e.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
-    assert_eq!(
-        bits(&results[0].1),
-        bits(&results[1].1),
-        "energy series differ between 1 and 2 threads"
-    );
+    assert_eq!(bits(&results[0].1), bits(&results[1].1), "energy series differ between 1 and 2 threads");
 }

@@ -48,10 +48,7 @@ ramp_time = 100.0
     let msg = err.to_string();
     assert!(msg.contains("non-finite"), "{msg}");
     // two particles share the force, mass 1e-3 kg each: the acceleration overflows once t/100 reaches 3.6e-3
-    assert!(
-        msg.contains("non-finite acceleration at t = 3.600000e-1 s in body `wild`, particle 1"),
-        "{msg}"
-    );
+    assert!(msg.contains("non-finite acceleration at t = 3.600000e-1 s in body `wild`, particle 1"), "{msg}");
     let f = hdf5::File::open(dir.path().join("wild.h5")).unwrap();
     let complete: u8 = f.attr("complete").unwrap().read_scalar().unwrap();
     assert_eq!(complete, 0);
@@ -61,10 +58,6 @@ ramp_time = 100.0
     assert!(error.as_str().contains("wild"));
     let frames = f.group("frames").unwrap().member_names().unwrap();
     assert_eq!(frames.len(), 4, "frames at 0, 0.1, 0.2, 0.3 s");
-    let pos: Vec<f64> = f
-        .dataset(&format!("frames/{}/wild/position", frames[0]))
-        .unwrap()
-        .read_raw()
-        .unwrap();
+    let pos: Vec<f64> = f.dataset(&format!("frames/{}/wild/position", frames[0])).unwrap().read_raw().unwrap();
     assert!(pos.iter().all(|x| x.is_finite()));
 }

@@ -16,8 +16,7 @@ use ndarray::ArrayView2;
 
 use super::xdmf::XdmfDoc;
 use super::{
-    check_name, iso8601_utc, BodyFrame, Context, FieldData, OutputError, RunMeta, RunStatus,
-    POSITION_FIELD, UNITS,
+    check_name, iso8601_utc, BodyFrame, Context, FieldData, OutputError, RunMeta, RunStatus, POSITION_FIELD, UNITS,
 };
 
 /// Rows per chunk of a series dataset.
@@ -76,12 +75,8 @@ impl OutputWriter {
     pub fn create(path: &Path, meta: &RunMeta) -> Result<Self, OutputError> {
         let xdmf = XdmfDoc::new(path)?;
         let file = File::create(path).ctx(path, || "cannot create HDF5 file")?;
-        let frames = file
-            .create_group("frames")
-            .ctx(path, || "cannot create /frames")?;
-        let series_group = file
-            .create_group("series")
-            .ctx(path, || "cannot create /series")?;
+        let frames = file.create_group("frames").ctx(path, || "cannot create /frames")?;
+        let series_group = file.create_group("series").ctx(path, || "cannot create /series")?;
         let mut writer = Self {
             path: path.to_path_buf(),
             file,
@@ -120,12 +115,7 @@ impl OutputWriter {
     /// Nothing is written when the frame is invalid: non-finite time, bad or
     /// duplicate body/field names, a body without a vector `position`, or a
     /// field whose length differs from the number of positions.
-    pub fn write_frame(
-        &mut self,
-        time: f64,
-        step: u64,
-        bodies: &[BodyFrame],
-    ) -> Result<(), OutputError> {
+    pub fn write_frame(&mut self, time: f64, step: u64, bodies: &[BodyFrame]) -> Result<(), OutputError> {
         self.check_frame(time, bodies)?;
         let index = self.frame_count;
         let name = frame_group_name(index);
@@ -157,22 +147,13 @@ impl OutputWriter {
             .shape(extents)
             .create(name)
             .ctx(&self.path, || format!("cannot create series {name:?}"))?;
-        let labels = columns
-            .iter()
-            .map(|c| self.varlen(c))
-            .collect::<Result<Vec<_>, _>>()?;
+        let labels = columns.iter().map(|c| self.varlen(c)).collect::<Result<Vec<_>, _>>()?;
         dataset
             .new_attr_builder()
             .with_data(labels.as_slice())
             .create("columns")
-            .ctx(&self.path, || {
-                format!("cannot write columns of series {name:?}")
-            })?;
-        let series = Series {
-            dataset,
-            columns: ncols,
-            rows: 0,
-        };
+            .ctx(&self.path, || format!("cannot write columns of series {name:?}"))?;
+        let series = Series { dataset, columns: ncols, rows: 0 };
         self.series.insert(name.to_owned(), series);
         Ok(())
     }
@@ -185,20 +166,17 @@ impl OutputWriter {
         };
         if row.len() != series.columns {
             let expected = series.columns;
-            return Err(self.invalid(format!(
-                "series {name:?} has {expected} columns but the row has {} values",
-                row.len()
-            )));
+            return Err(
+                self.invalid(format!("series {name:?} has {expected} columns but the row has {} values", row.len()))
+            );
         }
         let (rows, columns) = (series.rows, series.columns);
         let path = &self.path;
+        series.dataset.resize((rows + 1, columns)).ctx(path, || format!("cannot grow series {name:?}"))?;
         series
             .dataset
-            .resize((rows + 1, columns))
-            .ctx(path, || format!("cannot grow series {name:?}"))?;
-        series.dataset.write_slice(row, (rows, ..)).ctx(path, || {
-            format!("cannot write row {rows} of series {name:?}")
-        })?;
+            .write_slice(row, (rows, ..))
+            .ctx(path, || format!("cannot write row {rows} of series {name:?}"))?;
         series.rows += 1;
         Ok(())
     }
@@ -217,9 +195,7 @@ impl OutputWriter {
 
     /// Flushes all written data and metadata to disk (`H5Fflush`).
     pub fn flush(&mut self) -> Result<(), OutputError> {
-        self.file
-            .flush()
-            .ctx(&self.path, || "cannot flush HDF5 file")
+        self.file.flush().ctx(&self.path, || "cannot flush HDF5 file")
     }
 
     /// Records how the run ended (`status`, `complete`, `end_time`, and
@@ -252,12 +228,7 @@ impl OutputWriter {
             put_str(&self.file, &self.path, key, value)?;
         }
         put_scalar(&self.file, &self.path, "threads", &(meta.threads as u64))?;
-        put_scalar(
-            &self.file,
-            &self.path,
-            "dimension",
-            &(meta.dimension as u64),
-        )?;
+        put_scalar(&self.file, &self.path, "dimension", &(meta.dimension as u64))?;
         self.put_status("running", 0)
     }
 
@@ -266,27 +237,17 @@ impl OutputWriter {
         put_scalar(&self.file, &self.path, "complete", &complete)
     }
 
-    fn write_frame_group(
-        &self,
-        name: &str,
-        time: f64,
-        step: u64,
-        bodies: &[BodyFrame],
-    ) -> Result<(), OutputError> {
-        let group = self
-            .frames
-            .create_group(name)
-            .ctx(&self.path, || format!("cannot create /frames/{name}"))?;
+    fn write_frame_group(&self, name: &str, time: f64, step: u64, bodies: &[BodyFrame]) -> Result<(), OutputError> {
+        let group = self.frames.create_group(name).ctx(&self.path, || format!("cannot create /frames/{name}"))?;
         put_scalar(&group, &self.path, "time", &time)?;
         put_scalar(&group, &self.path, "step", &step)?;
         for body in bodies {
-            let body_group = group.create_group(body.name).ctx(&self.path, || {
-                format!("cannot create /frames/{name}/{}", body.name)
-            })?;
+            let body_group = group
+                .create_group(body.name)
+                .ctx(&self.path, || format!("cannot create /frames/{name}/{}", body.name))?;
             for (field, data) in &body.fields {
-                write_field(&body_group, field, data).ctx(&self.path, || {
-                    format!("cannot write /frames/{name}/{}/{field}", body.name)
-                })?;
+                write_field(&body_group, field, data)
+                    .ctx(&self.path, || format!("cannot write /frames/{name}/{}/{field}", body.name))?;
             }
         }
         Ok(())
@@ -300,9 +261,7 @@ impl OutputWriter {
         for body in bodies {
             check_name(&self.path, "body", body.name)?;
             if !names.insert(body.name) {
-                return Err(
-                    self.invalid(format!("body {:?} appears twice in the frame", body.name))
-                );
+                return Err(self.invalid(format!("body {:?} appears twice in the frame", body.name)));
             }
             self.check_body(body)?;
         }
@@ -319,21 +278,13 @@ impl OutputWriter {
                     other.kind()
                 )))
             }
-            None => {
-                return Err(self.invalid(format!(
-                    "body {:?} has no {POSITION_FIELD:?} field",
-                    body.name
-                )))
-            }
+            None => return Err(self.invalid(format!("body {:?} has no {POSITION_FIELD:?} field", body.name))),
         };
         let mut names = HashSet::new();
         for (field, data) in &body.fields {
             check_name(&self.path, "field", field)?;
             if !names.insert(*field) {
-                return Err(self.invalid(format!(
-                    "body {:?}: field {field:?} appears twice",
-                    body.name
-                )));
+                return Err(self.invalid(format!("body {:?}: field {field:?} appears twice", body.name)));
             }
             if data.len() != n {
                 return Err(self.invalid(format!(
@@ -348,16 +299,14 @@ impl OutputWriter {
 
     fn check_columns(&self, name: &str, columns: &[&str]) -> Result<(), OutputError> {
         if columns.first() != Some(&"time") {
-            return Err(self.invalid(format!(
-                "series {name:?}: the first column must be \"time\", got {columns:?}"
-            )));
+            return Err(self.invalid(format!("series {name:?}: the first column must be \"time\", got {columns:?}")));
         }
         let mut seen = HashSet::new();
         for column in columns {
             if column.is_empty() || column.contains('\0') || !seen.insert(*column) {
-                return Err(self.invalid(format!(
-                    "series {name:?}: column {column:?} is empty, contains NUL or is repeated"
-                )));
+                return Err(
+                    self.invalid(format!("series {name:?}: column {column:?} is empty, contains NUL or is repeated"))
+                );
             }
         }
         Ok(())
@@ -368,9 +317,7 @@ impl OutputWriter {
             return Err(self.invalid(format!("invalid attribute name {key:?}")));
         }
         if RESERVED_ATTRS.contains(&key) {
-            return Err(self.invalid(format!(
-                "attribute {key:?} is managed by the writer and cannot be set directly"
-            )));
+            return Err(self.invalid(format!("attribute {key:?} is managed by the writer and cannot be set directly")));
         }
         Ok(())
     }
@@ -402,44 +349,29 @@ fn write_field(group: &Group, name: &str, data: &FieldData) -> hdf5::Result<Data
         FieldData::Int(values) => builder.with_data(*values).create(name),
         FieldData::Vector(values) => {
             let flat: Vec<f64> = values.iter().flat_map(|v| [v.x, v.y, v.z]).collect();
-            let view = ArrayView2::from_shape((values.len(), 3), &flat)
-                .expect("three components per vector");
+            let view = ArrayView2::from_shape((values.len(), 3), &flat).expect("three components per vector");
             builder.with_data(view).create(name)
         }
     }
 }
 
 fn to_varlen(path: &Path, text: &str) -> Result<VarLenUnicode, OutputError> {
-    VarLenUnicode::from_str(text).map_err(|_| {
-        OutputError::invalid(path, format!("string {text:?} contains a NUL character"))
-    })
+    VarLenUnicode::from_str(text)
+        .map_err(|_| OutputError::invalid(path, format!("string {text:?} contains a NUL character")))
 }
 
 /// Sets the scalar variable-length UTF-8 string attribute `key` of `loc`,
 /// replacing any existing attribute of that name.
-pub(crate) fn put_str(
-    loc: &Location,
-    path: &Path,
-    key: &str,
-    value: &str,
-) -> Result<(), OutputError> {
+pub(crate) fn put_str(loc: &Location, path: &Path, key: &str, value: &str) -> Result<(), OutputError> {
     put_scalar(loc, path, key, &to_varlen(path, value)?)
 }
 
 /// Sets the scalar attribute `key` of `loc`, replacing any existing one.
-pub(crate) fn put_scalar<T: H5Type>(
-    loc: &Location,
-    path: &Path,
-    key: &str,
-    value: &T,
-) -> Result<(), OutputError> {
+pub(crate) fn put_scalar<T: H5Type>(loc: &Location, path: &Path, key: &str, value: &T) -> Result<(), OutputError> {
     let what = || format!("cannot write attribute {key:?} of {}", loc.name());
     let exists = loc.attr_names().ctx(path, what)?.iter().any(|n| n == key);
     if exists {
         loc.delete_attr(key).ctx(path, what)?;
     }
-    loc.new_attr::<T>()
-        .create(key)
-        .and_then(|attr| attr.write_scalar(value))
-        .ctx(path, what)
+    loc.new_attr::<T>().create(key).and_then(|attr| attr.write_scalar(value)).ctx(path, what)
 }

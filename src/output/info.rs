@@ -18,10 +18,7 @@ use super::{Context, OutputError, POSITION_FIELD};
 pub fn describe(path: &Path) -> Result<String, OutputError> {
     let file = open_read_only(path)?;
     if read_str(&file, "fissure_version").is_none() {
-        return Err(OutputError::format(
-            path,
-            "root attribute \"fissure_version\" is missing",
-        ));
+        return Err(OutputError::format(path, "root attribute \"fissure_version\" is missing"));
     }
     let mut out = String::new();
     describe_run(&mut out, &file, path);
@@ -34,27 +31,19 @@ pub fn describe(path: &Path) -> Result<String, OutputError> {
 /// process (a running simulation), retries without HDF5 file locking.
 fn open_read_only(path: &Path) -> Result<File, OutputError> {
     File::open(path)
-        .or_else(|_| {
-            File::with_options()
-                .with_fapl(|fapl| fapl.file_locking(false))
-                .open(path)
-        })
+        .or_else(|_| File::with_options().with_fapl(|fapl| fapl.file_locking(false)).open(path))
         .ctx(path, || "cannot open HDF5 file")
 }
 
 fn describe_run(out: &mut String, file: &File, path: &Path) {
     let text = |key: &str| read_str(file, key).unwrap_or_else(|| "-".to_owned());
-    let number =
-        |key: &str| read_scalar::<u64>(file, key).map_or_else(|| "-".to_owned(), |v| v.to_string());
+    let number = |key: &str| read_scalar::<u64>(file, key).map_or_else(|| "-".to_owned(), |v| v.to_string());
     let status = text("status");
     let _ = writeln!(out, "fissure result file {}", path.display());
     if read_scalar::<u8>(file, "complete") == Some(1) {
         let _ = writeln!(out, "  status          {status} (run finished)");
     } else {
-        let _ = writeln!(
-            out,
-            "  status          INCOMPLETE: run did not finish (status: {status})"
-        );
+        let _ = writeln!(out, "  status          INCOMPLETE: run did not finish (status: {status})");
         if let Some(error) = read_str(file, "error") {
             let _ = writeln!(out, "  error           {error}");
         }
@@ -84,25 +73,15 @@ fn describe_frames(out: &mut String, file: &File, path: &Path) -> Result<(), Out
         let _ = writeln!(out, "frames: 0");
         return Ok(());
     };
-    let open = |name: &str| {
-        frames
-            .group(name)
-            .ctx(path, || format!("cannot open /frames/{name}"))
-    };
+    let open = |name: &str| frames.group(name).ctx(path, || format!("cannot open /frames/{name}"));
     let (first_group, last_group) = (open(first)?, open(last)?);
     let t0 = frame_time(&first_group);
     let t1 = frame_time(&last_group);
     let _ = writeln!(out, "frames: {} (time {t0} s .. {t1} s)", names.len());
-    let step =
-        read_scalar::<u64>(&last_group, "step").map_or_else(|| "?".to_owned(), |s| s.to_string());
-    let _ = writeln!(
-        out,
-        "bodies in last frame {last} (time {t1} s, step {step}):"
-    );
+    let step = read_scalar::<u64>(&last_group, "step").map_or_else(|| "?".to_owned(), |s| s.to_string());
+    let _ = writeln!(out, "bodies in last frame {last} (time {t1} s, step {step}):");
     for name in sorted_names(&last_group, path)? {
-        let body = last_group
-            .group(&name)
-            .ctx(path, || format!("cannot open /frames/{last}/{name}"))?;
+        let body = last_group.group(&name).ctx(path, || format!("cannot open /frames/{last}/{name}"))?;
         describe_body(out, &name, &body, path)?;
     }
     Ok(())
@@ -126,23 +105,14 @@ fn frame_time(frame: &Group) -> String {
     read_scalar::<f64>(frame, "time").map_or_else(|| "?".to_owned(), |t| format!("{t:?}"))
 }
 
-fn describe_body(
-    out: &mut String,
-    name: &str,
-    body: &Group,
-    path: &Path,
-) -> Result<(), OutputError> {
+fn describe_body(out: &mut String, name: &str, body: &Group, path: &Path) -> Result<(), OutputError> {
     let fields = sorted_names(body, path)?;
     let particles = body
         .dataset(POSITION_FIELD)
         .ok()
         .and_then(|d| d.shape().first().copied())
         .map_or_else(|| "?".to_owned(), |n| n.to_string());
-    let _ = writeln!(
-        out,
-        "  {name}: {particles} particles; fields: {}",
-        fields.join(", ")
-    );
+    let _ = writeln!(out, "  {name}: {particles} particles; fields: {}", fields.join(", "));
     Ok(())
 }
 
@@ -154,22 +124,12 @@ fn describe_series(out: &mut String, file: &File, path: &Path) -> Result<(), Out
     let names = sorted_names(&group, path)?;
     let _ = writeln!(out, "series: {}", names.len());
     for name in names {
-        let dataset = group
-            .dataset(&name)
-            .ctx(path, || format!("cannot open /series/{name}"))?;
+        let dataset = group.dataset(&name).ctx(path, || format!("cannot open /series/{name}"))?;
         let rows = dataset.shape().first().copied().unwrap_or(0);
         let columns = dataset
             .attr("columns")
             .and_then(|a| a.read_raw::<VarLenUnicode>())
-            .map_or_else(
-                |_| "?".to_owned(),
-                |c| {
-                    c.iter()
-                        .map(VarLenUnicode::as_str)
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                },
-            );
+            .map_or_else(|_| "?".to_owned(), |c| c.iter().map(VarLenUnicode::as_str).collect::<Vec<_>>().join(", "));
         let _ = writeln!(out, "  {name}: {rows} rows; columns: {columns}");
     }
     Ok(())

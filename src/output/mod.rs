@@ -148,17 +148,11 @@ impl OutputError {
     }
 
     pub(crate) fn invalid(path: &Path, what: impl Into<String>) -> Self {
-        OutputError::Invalid {
-            path: path.to_path_buf(),
-            what: what.into(),
-        }
+        OutputError::Invalid { path: path.to_path_buf(), what: what.into() }
     }
 
     pub(crate) fn format(path: &Path, what: impl Into<String>) -> Self {
-        OutputError::Format {
-            path: path.to_path_buf(),
-            what: what.into(),
-        }
+        OutputError::Format { path: path.to_path_buf(), what: what.into() }
     }
 }
 
@@ -169,31 +163,19 @@ pub(crate) trait Context<T> {
 
 impl<T> Context<T> for Result<T, hdf5::Error> {
     fn ctx<S: Into<String>>(self, path: &Path, what: impl FnOnce() -> S) -> Result<T, OutputError> {
-        self.map_err(|source| OutputError::Hdf5 {
-            path: path.to_path_buf(),
-            what: what().into(),
-            source,
-        })
+        self.map_err(|source| OutputError::Hdf5 { path: path.to_path_buf(), what: what().into(), source })
     }
 }
 
 impl<T> Context<T> for Result<T, std::io::Error> {
     fn ctx<S: Into<String>>(self, path: &Path, what: impl FnOnce() -> S) -> Result<T, OutputError> {
-        self.map_err(|source| OutputError::Io {
-            path: path.to_path_buf(),
-            what: what().into(),
-            source,
-        })
+        self.map_err(|source| OutputError::Io { path: path.to_path_buf(), what: what().into(), source })
     }
 }
 
 /// Checks that `name` can be used as a single HDF5 link name.
 pub(crate) fn check_name(path: &Path, what: &str, name: &str) -> Result<(), OutputError> {
-    let bad = name.is_empty()
-        || name == "."
-        || name.contains('/')
-        || name.contains('\0')
-        || name.trim() != name;
+    let bad = name.is_empty() || name == "." || name.contains('/') || name.contains('\0') || name.trim() != name;
     if bad {
         return Err(OutputError::invalid(
             path,
@@ -224,17 +206,12 @@ fn civil_from_days(days: u64) -> (u64, u64, u64) {
     let days = days + 719_468;
     let era = days / DAYS_PER_ERA;
     let day_of_era = days % DAYS_PER_ERA;
-    let year_of_era =
-        (day_of_era - day_of_era / 1460 + day_of_era / 36_524 - day_of_era / 146_096) / 365;
+    let year_of_era = (day_of_era - day_of_era / 1460 + day_of_era / 36_524 - day_of_era / 146_096) / 365;
     let day_of_year = day_of_era - (365 * year_of_era + year_of_era / 4 - year_of_era / 100);
     // Month index counted from March: 0 = March, ..., 11 = February.
     let march_month = (5 * day_of_year + 2) / 153;
     let day = day_of_year - (153 * march_month + 2) / 5 + 1;
-    let month = if march_month < 10 {
-        march_month + 3
-    } else {
-        march_month - 9
-    };
+    let month = if march_month < 10 { march_month + 3 } else { march_month - 9 };
     let year = era * 400 + year_of_era + u64::from(month <= 2);
     (year, month, day)
 }

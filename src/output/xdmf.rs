@@ -49,12 +49,7 @@ impl XdmfDoc {
             .file_name()
             .map(|n| escape(&n.to_string_lossy()))
             .ok_or_else(|| OutputError::invalid(h5_path, "output path has no file name"))?;
-        Ok(Self {
-            path,
-            tmp_path,
-            h5_name,
-            frames: Vec::new(),
-        })
+        Ok(Self { path, tmp_path, h5_name, frames: Vec::new() })
     }
 
     /// Path of the sidecar file.
@@ -66,10 +61,7 @@ impl XdmfDoc {
     pub(crate) fn push_frame(&mut self, index: usize, time: f64, bodies: &[BodyFrame]) {
         let frame = frame_group_name(index);
         let mut xml = String::new();
-        let _ = writeln!(
-            xml,
-            r#"      <Grid Name="frame_{frame}" GridType="Collection" CollectionType="Spatial">"#
-        );
+        let _ = writeln!(xml, r#"      <Grid Name="frame_{frame}" GridType="Collection" CollectionType="Spatial">"#);
         let _ = writeln!(xml, r#"        <Time Value="{time:?}"/>"#);
         for body in bodies {
             self.render_body(&mut xml, &frame, body);
@@ -82,14 +74,12 @@ impl XdmfDoc {
     pub(crate) fn write(&self) -> Result<(), OutputError> {
         let text = self.render();
         fs::write(&self.tmp_path, text).ctx(&self.tmp_path, || "cannot write XDMF sidecar")?;
-        fs::rename(&self.tmp_path, &self.path).ctx(&self.path, || {
-            format!("cannot move {} into place", self.tmp_path.display())
-        })
+        fs::rename(&self.tmp_path, &self.path)
+            .ctx(&self.path, || format!("cannot move {} into place", self.tmp_path.display()))
     }
 
     fn render(&self) -> String {
-        let mut xml =
-            String::with_capacity(512 + self.frames.iter().map(String::len).sum::<usize>());
+        let mut xml = String::with_capacity(512 + self.frames.iter().map(String::len).sum::<usize>());
         xml.push_str(concat!(
             "<?xml version=\"1.0\" encoding=\"utf-8\"?>\n",
             "<!DOCTYPE Xdmf SYSTEM \"Xdmf.dtd\" []>\n",
@@ -107,12 +97,7 @@ impl XdmfDoc {
     /// Renders one body as a Polyvertex grid. Bodies without particles are
     /// left out: XDMF readers cannot read zero-sized arrays.
     fn render_body(&self, xml: &mut String, frame: &str, body: &BodyFrame) {
-        let Some(n) = body
-            .fields
-            .iter()
-            .find(|(name, _)| *name == POSITION_FIELD)
-            .map(|(_, data)| data.len())
-        else {
+        let Some(n) = body.fields.iter().find(|(name, _)| *name == POSITION_FIELD).map(|(_, data)| data.len()) else {
             return;
         };
         if n == 0 {
@@ -135,17 +120,8 @@ impl XdmfDoc {
                 FieldData::Int(_) => ("Scalar", 1, "Int"),
             };
             let field = escape(field);
-            let _ = writeln!(
-                xml,
-                r#"          <Attribute Name="{field}" AttributeType="{kind}" Center="Node">"#
-            );
-            data_item(
-                xml,
-                &format!("{location}/{field}"),
-                n,
-                components,
-                number_type,
-            );
+            let _ = writeln!(xml, r#"          <Attribute Name="{field}" AttributeType="{kind}" Center="Node">"#);
+            data_item(xml, &format!("{location}/{field}"), n, components, number_type);
             xml.push_str("          </Attribute>\n");
         }
         xml.push_str("        </Grid>\n");
@@ -155,11 +131,7 @@ impl XdmfDoc {
 /// Writes an 8-byte `DataItem` of `n` rows and `components` columns that
 /// points at `dataset` (`file.h5:/path/in/file`).
 fn data_item(xml: &mut String, dataset: &str, n: usize, components: usize, number_type: &str) {
-    let dims = if components == 1 {
-        n.to_string()
-    } else {
-        format!("{n} {components}")
-    };
+    let dims = if components == 1 { n.to_string() } else { format!("{n} {components}") };
     let _ = writeln!(
         xml,
         r#"            <DataItem Dimensions="{dims}" NumberType="{number_type}" Precision="8" Format="HDF">{dataset}</DataItem>"#

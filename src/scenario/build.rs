@@ -13,6 +13,8 @@ use sph_core::schedule::{Schedule, TimeStepPolicy};
 use sph_core::stage::Stage;
 use sph_core::world::{Body, BodyKind, World};
 use sph_core::Vec3;
+use sph_fsi::eos::{Eos, EosKind, Tension};
+use sph_fsi::fluid::{FluidData, FluidParams, FluidStage};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 use toml::Spanned;
@@ -62,7 +64,7 @@ pub struct Settings {
 }
 
 /// Bodies kinds this version can simulate.
-const IMPLEMENTED_KINDS: &[BodyKind] = &[BodyKind::Particles];
+const IMPLEMENTED_KINDS: &[BodyKind] = &[BodyKind::Particles, BodyKind::Fluid, BodyKind::Wall];
 
 struct Checker<'a> {
     diags: Vec<Diagnostic>,
@@ -78,12 +80,7 @@ impl Checker<'_> {
     fn err(&mut self, msg: impl Into<String>, at: Option<Range<usize>>) {
         self.diags.push(Diagnostic::new(msg, at));
     }
-    fn err_help(
-        &mut self,
-        msg: impl Into<String>,
-        at: Option<Range<usize>>,
-        help: impl Into<String>,
-    ) {
+    fn err_help(&mut self, msg: impl Into<String>, at: Option<Range<usize>>, help: impl Into<String>) {
         self.diags.push(Diagnostic::new(msg, at).with_help(help));
     }
 
@@ -93,10 +90,7 @@ impl Checker<'_> {
         if x.is_finite() && x > 0.0 {
             Some(x)
         } else {
-            self.err(
-                format!("{what} must be a positive number, got {x}"),
-                span(v),
-            );
+            self.err(format!("{what} must be a positive number, got {x}"), span(v));
             None
         }
     }
@@ -106,12 +100,7 @@ impl Checker<'_> {
         let xs = v.get_ref();
         if xs.len() != self.dim {
             self.err(
-                format!(
-                    "{what} needs {} components in a {}-D scene, got {}",
-                    self.dim,
-                    self.dim,
-                    xs.len()
-                ),
+                format!("{what} needs {} components in a {}-D scene, got {}", self.dim, self.dim, xs.len()),
                 span(v),
             );
             return None;
@@ -120,19 +109,12 @@ impl Checker<'_> {
             self.err(format!("{what} must be finite"), span(v));
             return None;
         }
-        Some(Vec3::new(
-            xs[0],
-            xs[1],
-            if self.dim == 3 { xs[2] } else { 0.0 },
-        ))
+        Some(Vec3::new(xs[0], xs[1], if self.dim == 3 { xs[2] } else { 0.0 }))
     }
 
     fn region(&mut self, r: &Spanned<RegionSpec>) -> Option<(Vec3, Vec3)> {
         let spec = r.get_ref();
-        let (lo, hi) = (
-            self.vector(&spec.min, "region min"),
-            self.vector(&spec.max, "region max"),
-        );
+        let (lo, hi) = (self.vector(&spec.min, "region min"), self.vector(&spec.max, "region max"));
         let (lo, hi) = (lo?, hi?);
         if (0..self.dim).any(|a| hi[a] < lo[a]) {
             self.err("region max must not be below min on any axis", span(r));
@@ -141,12 +123,7 @@ impl Checker<'_> {
         Some((lo, hi))
     }
 
-    fn one_of<'n>(
-        &mut self,
-        v: &Spanned<String>,
-        names: &[&'n str],
-        what: &str,
-    ) -> Option<&'n str> {
+    fn one_of<'n>(&mut self, v: &Spanned<String>, names: &[&'n str], what: &str) -> Option<&'n str> {
         match names.iter().find(|n| **n == v.get_ref().as_str()) {
             Some(n) => Some(*n),
             None => {
@@ -167,10 +144,7 @@ fn settings(c: &mut Checker, s: &Spanned<SimulationSpec>) -> Option<Settings> {
         None => 3,
         Some(d) if *d.get_ref() == 2 || *d.get_ref() == 3 => *d.get_ref() as usize,
         Some(d) => {
-            c.err(
-                format!("dimension must be 2 or 3, got {}", d.get_ref()),
-                span(d),
-            );
+            c.err(format!("dimension must be 2 or 3, got {}", d.get_ref()), span(d));
             3
         }
     };
@@ -183,23 +157,14 @@ fn settings(c: &mut Checker, s: &Spanned<SimulationSpec>) -> Option<Settings> {
     };
     if let (Some(e), Some(o)) = (end_time, output_interval) {
         if o > e {
-            c.err(
-                format!("output_interval ({o}) is longer than end_time ({e})"),
-                span(&s.output_interval),
-            );
+            c.err(format!("output_interval ({o}) is longer than end_time ({e})"), span(&s.output_interval));
         }
         if e / o > 1e7 {
-            c.err(
-                format!(
-                    "{:.0} output frames requested; raise output_interval",
-                    e / o
-                ),
-                span(&s.output_interval),
-            );
+            c.err(format!("{:.0} output frames requested; raise output_interval", e / o), span(&s.output_interval));
         }
     }
     let courant = match &s.courant {
-        None => 0.3,
+        None => 0.2,
         Some(v) => {
             let x = *v.get_ref();
             if !(x > 0.0 && x <= 1.0) {
@@ -222,26 +187,18 @@ fn settings(c: &mut Checker, s: &Spanned<SimulationSpec>) -> Option<Settings> {
     let policy = match &s.dt {
         Some(v) => {
             if s.courant.is_some() {
-                c.err(
-                    "give either a fixed `dt` or a `courant` factor, not both",
-                    span(v),
-                );
+                c.err("give either a fixed `dt` or a `courant` factor, not both", span(v));
             }
             c.positive(v, "dt").map(|dt| TimeStepPolicy::Fixed { dt })
         }
-        None => Some(TimeStepPolicy::Adaptive {
-            courant,
-            max_dt: max_dt.unwrap_or(1.0),
-            min_dt: min_dt.unwrap_or(0.0),
-        }),
+        None => {
+            Some(TimeStepPolicy::Adaptive { courant, max_dt: max_dt.unwrap_or(1.0), min_dt: min_dt.unwrap_or(0.0) })
+        }
     };
     if let (Some(TimeStepPolicy::Fixed { dt }), Some(e)) = (&policy, end_time) {
         if e / dt > 1e10 {
             c.err(
-                format!(
-                    "a fixed dt of {dt:e} s means {:.1e} steps to end_time",
-                    e / dt
-                ),
+                format!("a fixed dt of {dt:e} s means {:.1e} steps to end_time", e / dt),
                 s.dt.as_ref().and_then(span),
             );
         }
@@ -250,13 +207,7 @@ fn settings(c: &mut Checker, s: &Spanned<SimulationSpec>) -> Option<Settings> {
         None => 0,
         Some(t) if (0..=4096).contains(t.get_ref()) => *t.get_ref() as usize,
         Some(t) => {
-            c.err(
-                format!(
-                    "threads must be between 0 (all cores) and 4096, got {}",
-                    t.get_ref()
-                ),
-                span(t),
-            );
+            c.err(format!("threads must be between 0 (all cores) and 4096, got {}", t.get_ref()), span(t));
             0
         }
     };
@@ -284,10 +235,7 @@ fn settings(c: &mut Checker, s: &Spanned<SimulationSpec>) -> Option<Settings> {
         Some(v) => {
             let x = *v.get_ref();
             if !(0.5..=4.0).contains(&x) {
-                c.err(
-                    format!("smoothing_ratio (h / spacing) must be in [0.5, 4], got {x}"),
-                    span(v),
-                );
+                c.err(format!("smoothing_ratio (h / spacing) must be in [0.5, 4], got {x}"), span(v));
                 None
             } else {
                 Some(x)
@@ -303,11 +251,7 @@ fn settings(c: &mut Checker, s: &Spanned<SimulationSpec>) -> Option<Settings> {
         }
     };
     Some(Settings {
-        name: s
-            .name
-            .as_ref()
-            .map(|n| n.get_ref().clone())
-            .unwrap_or_default(),
+        name: s.name.as_ref().map(|n| n.get_ref().clone()).unwrap_or_default(),
         dim,
         end_time: end_time?,
         output_interval: output_interval?,
@@ -327,10 +271,7 @@ fn shape(c: &mut Checker, s: &Spanned<ShapeSpec>) -> Option<Shape> {
     let kind = c.one_of(&spec.kind, SHAPE_TYPES, "shape type")?;
     let need = |c: &mut Checker, key: &str, present: bool| {
         if !present {
-            c.err(
-                format!("shape type `{kind}` needs the key `{key}`"),
-                span(s),
-            );
+            c.err(format!("shape type `{kind}` needs the key `{key}`"), span(s));
         }
         present
     };
@@ -340,6 +281,7 @@ fn shape(c: &mut Checker, s: &Spanned<ShapeSpec>) -> Option<Shape> {
         "sphere" => &["center", "radius"],
         "cylinder" => &["center", "radius", "axis", "length"],
         "point" => &["position"],
+        "container" => &["min", "max", "layers", "open"],
         _ => &["path"],
     };
     let present = [
@@ -351,14 +293,13 @@ fn shape(c: &mut Checker, s: &Spanned<ShapeSpec>) -> Option<Shape> {
         ("length", spec.length.as_ref().map(|v| v.span())),
         ("position", spec.position.as_ref().map(|v| v.span())),
         ("path", spec.path.as_ref().map(|v| v.span())),
+        ("layers", spec.layers.as_ref().map(|v| v.span())),
+        ("open", spec.open.as_ref().map(|v| v.span())),
     ];
     for (key, sp) in present {
         if let Some(sp) = sp {
             if !used.contains(&key) {
-                c.err(
-                    format!("shape type `{kind}` does not use `{key}`"),
-                    Some(sp),
-                );
+                c.err(format!("shape type `{kind}` does not use `{key}`"), Some(sp));
             }
         }
     }
@@ -377,24 +318,16 @@ fn shape(c: &mut Checker, s: &Spanned<ShapeSpec>) -> Option<Shape> {
             Some(Shape::Box { min, max })
         }
         "sphere" => {
-            if !(need(c, "center", spec.center.is_some())
-                & need(c, "radius", spec.radius.is_some()))
-            {
+            if !(need(c, "center", spec.center.is_some()) & need(c, "radius", spec.radius.is_some())) {
                 return None;
             }
             let center = c.vector(spec.center.as_ref()?, "center");
             let radius = c.positive(spec.radius.as_ref()?, "radius");
-            Some(Shape::Sphere {
-                center: center?,
-                radius: radius?,
-            })
+            Some(Shape::Sphere { center: center?, radius: radius? })
         }
         "cylinder" => {
             if c.dim == 2 {
-                c.err(
-                    "cylinders exist in 3-D scenes only (use a box in 2-D)",
-                    span(&spec.kind),
-                );
+                c.err("cylinders exist in 3-D scenes only (use a box in 2-D)", span(&spec.kind));
                 return None;
             }
             let ok = need(c, "center", spec.center.is_some())
@@ -407,27 +340,47 @@ fn shape(c: &mut Checker, s: &Spanned<ShapeSpec>) -> Option<Shape> {
             let center = c.vector(spec.center.as_ref()?, "center");
             let radius = c.positive(spec.radius.as_ref()?, "radius");
             let length = c.positive(spec.length.as_ref()?, "length");
-            let axis = c
-                .one_of(spec.axis.as_ref()?, &["x", "y", "z"], "axis")
-                .map(|a| match a {
-                    "x" => 0,
-                    "y" => 1,
-                    _ => 2,
-                });
-            Some(Shape::Cylinder {
-                center: center?,
-                axis: axis?,
-                radius: radius?,
-                length: length?,
-            })
+            let axis = c.one_of(spec.axis.as_ref()?, &["x", "y", "z"], "axis").map(|a| match a {
+                "x" => 0,
+                "y" => 1,
+                _ => 2,
+            });
+            Some(Shape::Cylinder { center: center?, axis: axis?, radius: radius?, length: length? })
         }
         "point" => {
             if !need(c, "position", spec.position.is_some()) {
                 return None;
             }
-            Some(Shape::Point {
-                position: c.vector(spec.position.as_ref()?, "position")?,
-            })
+            Some(Shape::Point { position: c.vector(spec.position.as_ref()?, "position")? })
+        }
+        "container" => {
+            if !(need(c, "min", spec.min.is_some()) & need(c, "max", spec.max.is_some())) {
+                return None;
+            }
+            let min = c.vector(spec.min.as_ref()?, "min");
+            let max = c.vector(spec.max.as_ref()?, "max");
+            let layers = match &spec.layers {
+                None => Some(3),
+                Some(l) if (1..=20).contains(l.get_ref()) => Some(*l.get_ref() as usize),
+                Some(l) => {
+                    c.err("layers must be between 1 and 20", span(l));
+                    None
+                }
+            };
+            let mut open = [[false; 2]; 3];
+            let faces = ["-x", "+x", "-y", "+y", "-z", "+z"];
+            for f in spec.open.as_ref().map(|o| o.get_ref().as_slice()).unwrap_or(&[]) {
+                if let Some(face) = c.one_of(f, &faces[..2 * c.dim], "face") {
+                    let k = faces.iter().position(|x| *x == face).unwrap_or(0);
+                    open[k / 2][k % 2] = true;
+                }
+            }
+            let (min, max) = (min?, max?);
+            if (0..c.dim).any(|a| max[a] <= min[a]) {
+                c.err("container max must exceed min on every axis", span(s));
+                return None;
+            }
+            Some(Shape::Container { min, max, layers: layers?, open })
         }
         _ => {
             if !need(c, "path", spec.path.is_some()) {
@@ -436,10 +389,7 @@ fn shape(c: &mut Checker, s: &Spanned<ShapeSpec>) -> Option<Shape> {
             let p = spec.path.as_ref()?;
             let path = c.dir.join(p.get_ref());
             if !path.is_file() {
-                c.err(
-                    format!("point file `{}` not found", path.display()),
-                    span(p),
-                );
+                c.err(format!("point file `{}` not found", path.display()), span(p));
                 return None;
             }
             Some(Shape::File { path })
@@ -450,10 +400,7 @@ fn shape(c: &mut Checker, s: &Spanned<ShapeSpec>) -> Option<Shape> {
 fn fix_mask(c: &mut Checker, fix: &Spanned<Vec<Spanned<String>>>) -> Option<[bool; 3]> {
     let mut mask = [false; 3];
     if fix.get_ref().is_empty() {
-        c.err(
-            "`fix` needs at least one of \"x\", \"y\", \"z\", \"all\"",
-            span(fix),
-        );
+        c.err("`fix` needs at least one of \"x\", \"y\", \"z\", \"all\"", span(fix));
         return None;
     }
     for f in fix.get_ref() {
@@ -486,39 +433,25 @@ fn select(positions: &[Vec3], region: Option<(Vec3, Vec3)>, dim: usize) -> Selec
 
 /// Checks everything and builds the scene. Nothing is written anywhere.
 pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, ScenarioError> {
-    let dir = path
-        .parent()
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| PathBuf::from("."));
-    let mut c = Checker {
-        diags: Vec::new(),
-        dim: 3,
-        dir: &dir,
-    };
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+    let mut c = Checker { diags: Vec::new(), dim: 3, dir: &dir };
     let fail = |c: Checker| ScenarioError::new(path, text, c.diags);
 
     let settings = settings(&mut c, &spec.simulation);
 
     // materials
-    let mut materials: Vec<(String, f64)> = Vec::new();
+    let mut materials: Vec<(String, f64, &MaterialSpec)> = Vec::new();
     for m in &spec.material {
         let m = m.get_ref();
-        if materials.iter().any(|(n, _)| n == m.name.get_ref()) {
-            c.err(
-                format!("material `{}` is defined twice", m.name.get_ref()),
-                span(&m.name),
-            );
+        if materials.iter().any(|(n, _, _)| n == m.name.get_ref()) {
+            c.err(format!("material `{}` is defined twice", m.name.get_ref()), span(&m.name));
         }
         let d = c.positive(&m.density, "density").unwrap_or(1.0);
-        materials.push((m.name.get_ref().clone(), d));
+        materials.push((m.name.get_ref().clone(), d, m));
     }
 
     if spec.body.is_empty() {
-        c.err_help(
-            "the scenario has no body",
-            span(&spec.simulation),
-            "add a [[body]] table",
-        );
+        c.err_help("the scenario has no body", span(&spec.simulation), "add a [[body]] table");
     }
     let Some(settings) = settings else {
         return Err(fail(c));
@@ -528,43 +461,45 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
     // bodies
     let mut world = World::new(dim);
     let mut stages_bc: Vec<Box<dyn Stage>> = Vec::new();
+    let mut fluids: Vec<(usize, FluidParams, &BodySpec)> = Vec::new();
+    let no_mat = no_material();
     let mut total = 0usize;
     for b in &spec.body {
         let bs = b.get_ref();
         let name = bs.name.get_ref().clone();
         if name.is_empty() || name.contains('/') {
-            c.err(
-                "body names must be non-empty and contain no `/`",
-                span(&bs.name),
-            );
+            c.err("body names must be non-empty and contain no `/`", span(&bs.name));
         }
         if world.body_id(&name).is_some() {
             c.err(format!("body `{name}` is defined twice"), span(&bs.name));
             continue;
         }
         let kind_names: Vec<&str> = BodyKind::ALL.iter().map(|k| k.name()).collect();
-        let kind = c
-            .one_of(&bs.kind, &kind_names, "body kind")
-            .and_then(BodyKind::from_name);
+        let kind = c.one_of(&bs.kind, &kind_names, "body kind").and_then(BodyKind::from_name);
         if let Some(k) = kind {
             if !IMPLEMENTED_KINDS.contains(&k) {
                 c.err_help(
-                    format!(
-                        "body kind `{}` is not available in this version of fissure",
-                        k.name()
-                    ),
+                    format!("body kind `{}` is not available in this version of fissure", k.name()),
                     span(&bs.kind),
-                    "available kinds: particles",
+                    "available kinds: particles, fluid, wall",
                 );
             }
         }
-        let density = match materials.iter().find(|(n, _)| n == bs.material.get_ref()) {
-            Some((_, d)) => Some(*d),
+        let material = match &bs.material {
+            Some(m) => materials.iter().find(|(n, _, _)| n == m.get_ref()).map(|(_, d, spec)| (*d, *spec)).ok_or(m),
+            None if kind == Some(BodyKind::Wall) => Ok((1.0, &no_mat)),
             None => {
-                let known: Vec<&str> = materials.iter().map(|(n, _)| n.as_str()).collect();
+                c.err(format!("a `{}` body needs a `material`", bs.kind.get_ref()), span(b));
+                continue;
+            }
+        };
+        let density = match material {
+            Ok((d, _)) => Some(d),
+            Err(m) => {
+                let known: Vec<&str> = materials.iter().map(|(n, _, _)| n.as_str()).collect();
                 c.err_help(
-                    format!("no [[material]] named `{}`", bs.material.get_ref()),
-                    span(&bs.material),
+                    format!("no [[material]] named `{}`", m.get_ref()),
+                    span(m),
                     if known.is_empty() {
                         "no materials are defined".to_string()
                     } else {
@@ -574,9 +509,7 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
                 None
             }
         };
-        let spacing = c
-            .positive(&bs.spacing, "spacing")
-            .map(|s| s * settings.quality.spacing_factor());
+        let spacing = c.positive(&bs.spacing, "spacing").map(|s| s * settings.quality.spacing_factor());
         let shape = shape(&mut c, &bs.shape);
         let velocity = match &bs.velocity {
             Some(v) => c.vector(v, "velocity"),
@@ -590,7 +523,10 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
         let estimate = shape.estimate(spacing, dim);
         if estimate + total as f64 > settings.max_particles as f64 {
             c.err_help(
-                format!("this spacing would generate about {estimate:.2e} particles, beyond max_particles = {}", settings.max_particles),
+                format!(
+                    "this spacing would generate about {estimate:.2e} particles, beyond max_particles = {}",
+                    settings.max_particles
+                ),
                 span(&bs.spacing),
                 "raise the spacing, or raise [simulation] max_particles if the machine has the memory",
             );
@@ -614,10 +550,42 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
         total += positions.len();
         let mut particles = ParticleSet::new(positions, volume, density);
         particles.velocity.iter_mut().for_each(|v| *v = velocity);
+        for init in &bs.initial {
+            let (Some(region), Some(v)) = (c.region(&init.get_ref().region), c.vector(&init.get_ref().velocity, "velocity"))
+            else {
+                continue;
+            };
+            match select(&particles.position, Some(region), dim) {
+                Selection::Indices(idx) if !idx.is_empty() => idx.iter().for_each(|&i| particles.velocity[i as usize] = v),
+                _ => c.err("this region contains no particle of the body", span(&init.get_ref().region)),
+            }
+        }
         let mut body = Body::new(name, kind, particles, spacing);
         body.smoothing_length = settings.smoothing_ratio * spacing;
-        body.fixed = bs.fixed;
+        body.fixed = bs.fixed || kind == BodyKind::Wall;
         let id = world.bodies.len();
+        let fluid_keys = [
+            ("walls", bs.walls.as_ref().map(|v| v.span())),
+            ("no_slip", bs.no_slip.as_ref().map(|v| v.span())),
+            ("domain", bs.domain.as_ref().map(|v| v.span())),
+            ("hydrostatic", bs.hydrostatic.as_ref().map(|v| v.span())),
+        ];
+        if kind == BodyKind::Fluid {
+            let mspec = material.map(|(_, m)| m).unwrap_or(&no_mat);
+            if let Some(params) = fluid_params(&mut c, mspec, bs, &settings) {
+                if !fluids.is_empty() {
+                    c.err("this version runs one fluid body per scene", span(&bs.kind));
+                }
+                fluid_init(&mut body, &params, bs.hydrostatic.as_ref().is_some_and(|h| *h.get_ref()));
+                fluids.push((id, params, bs));
+            }
+        } else {
+            for (key, sp) in fluid_keys {
+                if let Some(sp) = sp {
+                    c.err(format!("`{key}` applies to fluid bodies only"), Some(sp));
+                }
+            }
+        }
         for bc in &bs.boundary {
             let bcs = bc.get_ref();
             let region = match &bcs.region {
@@ -637,45 +605,28 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
             };
             let selection = select(&body.particles.position, region, dim);
             if selection.count(body.particles.len()) == 0 {
-                c.err(
-                    "this boundary region contains no particle of the body",
-                    bcs.region.as_ref().and_then(span),
-                );
+                c.err("this boundary region contains no particle of the body", bcs.region.as_ref().and_then(span));
                 continue;
             }
-            stages_bc.push(Box::new(FixedComponents {
-                body: id,
-                selection,
-                mask,
-                velocity: vel,
-            }));
+            stages_bc.push(Box::new(FixedComponents { body: id, selection, mask, velocity: vel }));
         }
         world.bodies.push(body);
     }
 
     // names of bodies that were declared but failed their checks: references to them are not errors again
-    let declared: Vec<String> = spec
-        .body
-        .iter()
-        .map(|b| b.get_ref().name.get_ref().clone())
-        .collect();
-    let moving: Vec<usize> = (0..world.bodies.len())
-        .filter(|&b| !world.bodies[b].fixed)
-        .collect();
+    let declared: Vec<String> = spec.body.iter().map(|b| b.get_ref().name.get_ref().clone()).collect();
+    let moving: Vec<usize> = (0..world.bodies.len()).filter(|&b| !world.bodies[b].fixed).collect();
     let body_ref = |c: &mut Checker, world: &World, n: &Spanned<String>| -> Option<usize> {
         let id = world.body_id(n.get_ref());
         if id.is_none() && !declared.contains(n.get_ref()) {
             let known: Vec<&str> = world.bodies.iter().map(|b| b.name.as_str()).collect();
-            c.err_help(
-                format!("no body named `{}`", n.get_ref()),
-                span(n),
-                format!("bodies: {}", known.join(", ")),
-            );
+            c.err_help(format!("no body named `{}`", n.get_ref()), span(n), format!("bodies: {}", known.join(", ")));
         }
         id
     };
 
-    // stages: loads and gravity first, then contacts, boundary conditions last
+    let kernel = Kernel::new(settings.kernel, dim);
+    // stages: loads and gravity first, then the fluid, contacts, boundary conditions last
     let mut stages: Vec<Box<dyn Stage>> = Vec::new();
     if settings.gravity.norm() > 0.0 && !moving.is_empty() {
         stages.push(Box::new(Gravity::new(settings.gravity, moving.clone())));
@@ -686,19 +637,12 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
         let kind = c.one_of(&ls.kind, &["acceleration", "force"], "load kind");
         let value = c.vector(&ls.value, "value");
         let region = ls.region.as_ref().and_then(|r| c.region(r));
-        let ramp = match ls
-            .ramp
-            .as_ref()
-            .map(|r| c.one_of(r, &["step", "linear", "smooth"], "ramp"))
-        {
+        let ramp = match ls.ramp.as_ref().map(|r| c.one_of(r, &["step", "linear", "smooth"], "ramp")) {
             None | Some(Some("step")) => Some(Ramp::Step),
             Some(None) => None,
             Some(Some(shape)) => match &ls.ramp_time {
                 None => {
-                    c.err(
-                        format!("a `{shape}` ramp needs `ramp_time`"),
-                        ls.ramp.as_ref().and_then(span),
-                    );
+                    c.err(format!("a `{shape}` ramp needs `ramp_time`"), ls.ramp.as_ref().and_then(span));
                     None
                 }
                 Some(t) => c.positive(t, "ramp_time").map(|duration| {
@@ -718,22 +662,11 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
         }
         let selection = select(&world.bodies[body].particles.position, region, dim);
         if selection.count(world.bodies[body].particles.len()) == 0 {
-            c.err(
-                "this load's region contains no particle of the body",
-                ls.region.as_ref().and_then(span),
-            );
+            c.err("this load's region contains no particle of the body", ls.region.as_ref().and_then(span));
             continue;
         }
-        let kind = if kind == "force" {
-            LoadKind::TotalForce(value)
-        } else {
-            LoadKind::Acceleration(value)
-        };
-        let name = ls
-            .name
-            .as_ref()
-            .map(|n| n.get_ref().clone())
-            .unwrap_or_else(|| format!("load[{k}]"));
+        let kind = if kind == "force" { LoadKind::TotalForce(value) } else { LoadKind::Acceleration(value) };
+        let name = ls.name.as_ref().map(|n| n.get_ref().clone()).unwrap_or_else(|| format!("load[{k}]"));
         stages.push(Box::new(Load::new(name, body, selection, kind, ramp)));
     }
     for (k, p) in spec.plane.iter().enumerate() {
@@ -749,20 +682,13 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
             None => Some(1.0),
             Some(v) if (0.0..=1.0).contains(v.get_ref()) => Some(*v.get_ref()),
             Some(v) => {
-                c.err(
-                    format!("restitution must be in [0, 1], got {}", v.get_ref()),
-                    span(v),
-                );
+                c.err(format!("restitution must be in [0, 1], got {}", v.get_ref()), span(v));
                 None
             }
         };
         let bodies = match &ps.bodies {
             None => Some(moving.clone()),
-            Some(list) => list
-                .get_ref()
-                .iter()
-                .map(|n| body_ref(&mut c, &world, n))
-                .collect::<Option<Vec<_>>>(),
+            Some(list) => list.get_ref().iter().map(|n| body_ref(&mut c, &world, n)).collect::<Option<Vec<_>>>(),
         };
         let (Some(point), Some(normal), Some(e), Some(bodies)) = (point, normal, e, bodies) else {
             continue;
@@ -770,28 +696,41 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
         if normal.norm() == 0.0 {
             continue;
         }
-        let name = ps
-            .name
-            .as_ref()
-            .map(|n| n.get_ref().clone())
-            .unwrap_or_else(|| format!("plane[{k}]"));
+        let name = ps.name.as_ref().map(|n| n.get_ref().clone()).unwrap_or_else(|| format!("plane[{k}]"));
         stages.push(Box::new(Plane::new(name, point, normal, e, bodies)));
+    }
+    for (id, params, bs) in fluids {
+        let walls: Vec<usize> = match &bs.walls {
+            None => (0..world.bodies.len()).filter(|&b| world.bodies[b].kind == BodyKind::Wall).collect(),
+            Some(list) => {
+                let mut v = Vec::new();
+                for n in list.get_ref() {
+                    if let Some(w) = body_ref(&mut c, &world, n) {
+                        if world.bodies[w].kind != BodyKind::Wall {
+                            c.err(format!("`{}` is not a wall body", n.get_ref()), span(n));
+                        } else {
+                            v.push(w);
+                        }
+                    }
+                }
+                v
+            }
+        };
+        let h = walls.iter().map(|&w| world.bodies[w].smoothing_length).fold(world.bodies[id].smoothing_length, f64::max);
+        let name = format!("fluid:{}", world.bodies[id].name);
+        stages.push(Box::new(FluidStage::new(id, walls, params, kernel, h, name)));
     }
     stages.extend(stages_bc);
 
     // probes
-    let kernel = Kernel::new(settings.kernel, dim);
     let mut probes: Vec<Probe> = Vec::new();
     for p in &spec.probe {
         let ps = p.get_ref();
         if probes.iter().any(|q| q.name == *ps.name.get_ref())
-            || ["energy", "mass", "timestep"].contains(&ps.name.get_ref().as_str())
+            || ["energy", "mass", "timestep", "monitors"].contains(&ps.name.get_ref().as_str())
         {
             c.err(
-                format!(
-                    "probe name `{}` is already used (energy, mass and timestep are reserved)",
-                    ps.name.get_ref()
-                ),
+                format!("probe name `{}` is already used (energy, mass and timestep are reserved)", ps.name.get_ref()),
                 span(&ps.name),
             );
             continue;
@@ -799,18 +738,10 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
         let Some(body) = body_ref(&mut c, &world, &ps.body) else {
             continue;
         };
-        let Some(kind) = c.one_of(
-            &ps.kind,
-            &["particle", "point", "line", "region"],
-            "probe kind",
-        ) else {
+        let Some(kind) = c.one_of(&ps.kind, &["particle", "point", "line", "region"], "probe kind") else {
             continue;
         };
-        let fields: Vec<&str> = world.bodies[body]
-            .fields()
-            .iter()
-            .map(|(n, _)| *n)
-            .collect();
+        let fields: Vec<&str> = world.bodies[body].fields().iter().map(|(n, _)| *n).collect();
         let (qname, component) = match ps.quantity.get_ref().split_once('.') {
             Some((f, comp)) => (f.to_string(), Some(comp.to_string())),
             None => (ps.quantity.get_ref().clone(), None),
@@ -820,11 +751,7 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
             c.err_help(
                 format!("body `{}` has no field `{qname}`", ps.body.get_ref()),
                 span(&ps.quantity),
-                format!(
-                    "fields: {}{}",
-                    fields.join(", "),
-                    if kind == "region" { ", count" } else { "" }
-                ),
+                format!("fields: {}{}", fields.join(", "), if kind == "region" { ", count" } else { "" }),
             );
             continue;
         }
@@ -835,11 +762,7 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
             Some("z") => Some(2),
             Some("norm") => Some(3),
             Some(other) => {
-                c.err_help(
-                    format!("unknown component `{other}`"),
-                    span(&ps.quantity),
-                    "use .x, .y, .z or .norm",
-                );
+                c.err_help(format!("unknown component `{other}`"), span(&ps.quantity), "use .x, .y, .z or .norm");
                 continue;
             }
         };
@@ -861,9 +784,7 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
                     );
                     continue;
                 }
-                ProbeKind::Particle {
-                    index: *i.get_ref() as usize,
-                }
+                ProbeKind::Particle { index: *i.get_ref() as usize }
             }
             "point" => {
                 let Some(pt) = &ps.point else {
@@ -890,11 +811,7 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
                     }
                 };
                 let (Some(a), Some(b)) = (a, b) else { continue };
-                ProbeKind::Line {
-                    start: a,
-                    end: b,
-                    samples,
-                }
+                ProbeKind::Line { start: a, end: b, samples }
             }
             _ => {
                 let Some(r) = &ps.region else {
@@ -904,10 +821,7 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
                 let Some((lo, hi)) = c.region(r) else {
                     continue;
                 };
-                let reduce = match ps
-                    .reduce
-                    .as_ref()
-                    .map(|r| c.one_of(r, &["sum", "mean", "min", "max"], "reduction"))
+                let reduce = match ps.reduce.as_ref().map(|r| c.one_of(r, &["sum", "mean", "min", "max"], "reduction"))
                 {
                     None => Reduction::Mean,
                     Some(Some("sum")) => Reduction::Sum,
@@ -916,11 +830,7 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
                     Some(Some("max")) => Reduction::Max,
                     _ => continue,
                 };
-                ProbeKind::Region {
-                    min: lo,
-                    max: hi,
-                    reduce,
-                }
+                ProbeKind::Region { min: lo, max: hi, reduce }
             }
         };
         let unused: Vec<(&str, bool)> = vec![
@@ -937,11 +847,8 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
                 c.err(format!("a `{kind}` probe does not use `{key}`"), span(p));
             }
         }
-        let vector_field = !is_count
-            && world.bodies[body]
-                .fields()
-                .iter()
-                .any(|(n, f)| *n == qname && f.components() == 3);
+        let vector_field =
+            !is_count && world.bodies[body].fields().iter().any(|(n, f)| *n == qname && f.components() == 3);
         if kind == "line" && vector_field && comp.is_none() {
             c.err_help(
                 "a line probe samples a scalar",
@@ -954,36 +861,132 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
             comp
         } else {
             if comp.is_some() {
-                c.err(
-                    format!("`{qname}` is a scalar field and has no components"),
-                    span(&ps.quantity),
-                );
+                c.err(format!("`{qname}` is a scalar field and has no components"), span(&ps.quantity));
                 continue;
             }
             None
         };
-        probes.push(Probe::new(
-            ps.name.get_ref().clone(),
-            body,
-            qname,
-            vector_field,
-            component,
-            pkind,
-            dim,
-        ));
+        probes.push(Probe::new(ps.name.get_ref().clone(), body, qname, vector_field, component, pkind, dim));
     }
 
     if !c.diags.is_empty() {
         return Err(fail(c));
     }
     let schedule = Schedule::new(stages, settings.policy);
-    Ok(Scene::new(
-        settings,
-        world,
-        schedule,
-        probes,
-        kernel,
-        text.to_string(),
-        path.to_path_buf(),
-    ))
+    Ok(Scene::new(settings, world, schedule, probes, kernel, text.to_string(), path.to_path_buf()))
+}
+
+/// The material of a wall body given without one.
+fn no_material() -> MaterialSpec {
+    MaterialSpec {
+    name: Spanned::new(0..0, String::new()),
+    density: Spanned::new(0..0, 1.0),
+    sound_speed: None,
+    eos: None,
+    gamma: None,
+    background_pressure: None,
+    tension: None,
+    tension_pressure: None,
+    alpha: None,
+    beta: None,
+    density_diffusion: None,
+    }
+}
+
+/// The fluid model of a fluid body, from its material and body keys.
+fn fluid_params(c: &mut Checker, m: &MaterialSpec, bs: &BodySpec, settings: &Settings) -> Option<FluidParams> {
+    let Some(c0) = &m.sound_speed else {
+        c.err_help(
+            format!("material `{}` of fluid body `{}` needs `sound_speed`", m.name.get_ref(), bs.name.get_ref()),
+            bs.material.as_ref().and_then(span),
+            "c0 ≥ 10 × the largest expected flow speed for slow flows; 1482 m/s for real water",
+        );
+        return None;
+    };
+    let c0 = c.positive(c0, "sound_speed");
+    let kind = match &m.eos {
+        None => Some("tait"),
+        Some(e) => c.one_of(e, &["tait", "linear"], "equation of state"),
+    };
+    let gamma = match &m.gamma {
+        None => Some(7.0),
+        Some(g) if *g.get_ref() > 1.0 && g.get_ref().is_finite() => Some(*g.get_ref()),
+        Some(g) => {
+            c.err(format!("gamma must be > 1, got {}", g.get_ref()), span(g));
+            None
+        }
+    };
+    let background = match &m.background_pressure {
+        None => Some(0.0),
+        Some(p) if p.get_ref().is_finite() && *p.get_ref() >= 0.0 => Some(*p.get_ref()),
+        Some(p) => {
+            c.err("background_pressure must be ≥ 0", span(p));
+            None
+        }
+    };
+    let tension = match m.tension.as_ref().map(|t| c.one_of(t, &["allow", "cutoff"], "tension policy")) {
+        None | Some(Some("allow")) => {
+            if let Some(p) = &m.tension_pressure {
+                c.err("`tension_pressure` needs `tension = \"cutoff\"`", span(p));
+            }
+            Some(Tension::Allow)
+        }
+        Some(Some(_)) => match &m.tension_pressure {
+            None => Some(Tension::Cutoff { p_min: 0.0 }),
+            Some(p) if p.get_ref().is_finite() => Some(Tension::Cutoff { p_min: *p.get_ref() }),
+            Some(p) => {
+                c.err("tension_pressure must be finite", span(p));
+                None
+            }
+        },
+        Some(None) => None,
+    };
+    let coef = |c: &mut Checker, v: &Option<Spanned<f64>>, default: f64, what: &str, max: f64| match v {
+        None => Some(default),
+        Some(x) if (0.0..=max).contains(x.get_ref()) => Some(*x.get_ref()),
+        Some(x) => {
+            c.err(format!("{what} must be in [0, {max}], got {}", x.get_ref()), span(x));
+            None
+        }
+    };
+    let alpha = coef(c, &m.alpha, 0.02, "alpha", 10.0);
+    let beta = coef(c, &m.beta, 0.0, "beta", 10.0);
+    let delta = coef(c, &m.density_diffusion, 0.1, "density_diffusion", 1.0);
+    let domain = match &bs.domain {
+        None => Some(None),
+        Some(r) => c.region(r).map(|(lo, hi)| Some(sph_core::grid::Aabb::new(lo, hi))),
+    };
+    let eos_kind = match kind? {
+        "linear" => EosKind::Linear,
+        _ => EosKind::Tait { gamma: gamma? },
+    };
+    let delta = delta?;
+    Some(FluidParams {
+        eos: Eos { kind: eos_kind, rho0: *m.density.get_ref(), c0: c0?, background: background? },
+        tension: tension?,
+        alpha: alpha?,
+        beta: beta?,
+        delta: (delta > 0.0).then_some(delta),
+        no_slip: bs.no_slip.as_ref().is_some_and(|v| *v.get_ref()),
+        gravity: settings.gravity,
+        domain: domain?,
+    })
+}
+
+/// Attaches the fluid data; with `hydrostatic`, densities (and masses) follow ρ₀ g depth below the body's top.
+fn fluid_init(body: &mut Body, params: &FluidParams, hydrostatic: bool) {
+    let n = body.particles.len();
+    let mut data = FluidData::new(n, params.eos.rho0);
+    let g = params.gravity.norm();
+    if hydrostatic && g > 0.0 {
+        let up = -params.gravity / g;
+        let top = body.particles.position.iter().map(|p| up.dot(p)).fold(f64::MIN, f64::max) + 0.5 * body.spacing;
+        for i in 0..n {
+            let depth = top - up.dot(&body.particles.position[i]);
+            let rho = params.eos.density(params.eos.background + params.eos.rho0 * g * depth);
+            data.density[i] = rho;
+            body.particles.mass[i] = rho * body.particles.volume[i];
+        }
+    }
+    body.data = Some(Box::new(data));
 }

@@ -18,12 +18,7 @@ pub struct Diagnostic {
 
 impl Diagnostic {
     pub fn new(message: impl Into<String>, span: Option<Range<usize>>) -> Self {
-        Self {
-            message: message.into(),
-            span,
-            key: String::new(),
-            help: None,
-        }
+        Self { message: message.into(), span, key: String::new(), help: None }
     }
     pub fn with_key(mut self, key: impl Into<String>) -> Self {
         self.key = key.into();
@@ -63,20 +58,12 @@ impl ScenarioError {
                 }
             }
         }
-        Self {
-            path: path.to_path_buf(),
-            source_text: source_text.to_string(),
-            diagnostics: d,
-        }
+        Self { path: path.to_path_buf(), source_text: source_text.to_string(), diagnostics: d }
     }
 
     /// An error that is not about a place in the file (unreadable file, …).
     pub fn whole_file(path: &Path, message: impl Into<String>) -> Self {
-        Self {
-            path: path.to_path_buf(),
-            source_text: String::new(),
-            diagnostics: vec![Diagnostic::new(message, None)],
-        }
+        Self { path: path.to_path_buf(), source_text: String::new(), diagnostics: vec![Diagnostic::new(message, None)] }
     }
 
     /// Line, column and key of each diagnostic.
@@ -86,11 +73,7 @@ impl ScenarioError {
             .map(|d| {
                 d.span.as_ref().map(|s| {
                     let (line, column) = line_col(&self.source_text, s.start);
-                    Location {
-                        line,
-                        column,
-                        key: d.key.clone(),
-                    }
+                    Location { line, column, key: d.key.clone() }
                 })
             })
             .collect()
@@ -128,10 +111,7 @@ fn render(f: &mut fmt::Formatter<'_>, path: &Path, src: &str, d: &Diagnostic) ->
             writeln!(f, "{pad} |")?;
             writeln!(f, "{line} | {text}")?;
             let line_chars = text.chars().count();
-            let span_chars = src[start..span.end.min(src.len())]
-                .chars()
-                .take_while(|&c| c != '\n')
-                .count();
+            let span_chars = src[start..span.end.min(src.len())].chars().take_while(|&c| c != '\n').count();
             let width = span_chars.clamp(1, (line_chars + 1).saturating_sub(col - 1).max(1));
             write!(f, "{pad} | {}{}", " ".repeat(col - 1), "^".repeat(width))?;
         }
@@ -168,10 +148,7 @@ pub fn key_path_at(src: &str, offset: usize) -> String {
             let is_array = trimmed.starts_with("[[");
             let inner = trimmed.trim_start_matches('[');
             let inner = inner.split(']').next().unwrap_or("").trim();
-            let parts: Vec<&str> = inner
-                .split('.')
-                .map(|p| p.trim().trim_matches('"'))
-                .collect();
+            let parts: Vec<&str> = inner.split('.').map(|p| p.trim().trim_matches('"')).collect();
             let mut path = Vec::new();
             let mut dotted = String::new();
             for (k, p) in parts.iter().enumerate() {
@@ -206,10 +183,7 @@ pub fn key_path_at(src: &str, offset: usize) -> String {
             match last_key_line {
                 Some((kpos, key)) if kpos == line_start => {
                     path.push(clean_key(key));
-                    path.extend(inline_keys(
-                        &line[key.len() + 1..],
-                        col.saturating_sub(key.len() + 1),
-                    ));
+                    path.extend(inline_keys(&line[key.len() + 1..], col.saturating_sub(key.len() + 1)));
                 }
                 Some((_, key)) => path.push(clean_key(key)),
                 None => {}
@@ -316,23 +290,12 @@ mod tests {
     #[test]
     fn renders_snippet_with_line_and_column() {
         let span = DOC.find("\"b\"").unwrap();
-        let e = ScenarioError::new(
-            Path::new("s.toml"),
-            DOC,
-            vec![Diagnostic::new("bad name", Some(span..span + 3))],
-        );
+        let e = ScenarioError::new(Path::new("s.toml"), DOC, vec![Diagnostic::new("bad name", Some(span..span + 3))]);
         let text = e.to_string();
         assert!(text.contains("error: `body[1].name`: bad name"), "{text}");
         assert!(text.contains("--> s.toml:8:8"), "{text}");
         assert!(text.contains("8 | name = \"b\""), "{text}");
         assert!(text.contains("|        ^^^"), "{text}");
-        assert_eq!(
-            e.locations()[0],
-            Some(Location {
-                line: 8,
-                column: 8,
-                key: "body[1].name".into()
-            })
-        );
+        assert_eq!(e.locations()[0], Some(Location { line: 8, column: 8, key: "body[1].name".into() }));
     }
 }

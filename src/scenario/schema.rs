@@ -49,6 +49,16 @@ pub struct SimulationSpec {
 pub struct MaterialSpec {
     pub name: Spanned<String>,
     pub density: Spanned<f64>,
+    // fluid properties
+    pub sound_speed: Option<Spanned<f64>>,
+    pub eos: Option<Spanned<String>>,
+    pub gamma: Option<Spanned<f64>>,
+    pub background_pressure: Option<Spanned<f64>>,
+    pub tension: Option<Spanned<String>>,
+    pub tension_pressure: Option<Spanned<f64>>,
+    pub alpha: Option<Spanned<f64>>,
+    pub beta: Option<Spanned<f64>>,
+    pub density_diffusion: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -56,14 +66,21 @@ pub struct MaterialSpec {
 pub struct BodySpec {
     pub name: Spanned<String>,
     pub kind: Spanned<String>,
-    pub material: Spanned<String>,
+    pub material: Option<Spanned<String>>,
     pub spacing: Spanned<f64>,
     pub shape: Spanned<ShapeSpec>,
     pub velocity: Option<Numbers>,
     #[serde(default)]
     pub fixed: bool,
+    // fluid bodies
+    pub walls: Option<Spanned<Vec<Spanned<String>>>>,
+    pub no_slip: Option<Spanned<bool>>,
+    pub domain: Option<Spanned<RegionSpec>>,
+    pub hydrostatic: Option<Spanned<bool>>,
     #[serde(default)]
     pub boundary: Vec<Spanned<BoundarySpec>>,
+    #[serde(default)]
+    pub initial: Vec<Spanned<InitialSpec>>,
 }
 
 /// One shape generator. Which keys are required depends on `type` (checked after parsing).
@@ -80,6 +97,8 @@ pub struct ShapeSpec {
     pub length: Option<Spanned<f64>>,
     pub position: Option<Numbers>,
     pub path: Option<Spanned<String>>,
+    pub layers: Option<Spanned<i64>>,
+    pub open: Option<Spanned<Vec<Spanned<String>>>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -87,6 +106,14 @@ pub struct ShapeSpec {
 pub struct RegionSpec {
     pub min: Numbers,
     pub max: Numbers,
+}
+
+/// An initial velocity for the particles of a region (applied after the body's `velocity`, in order).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialSpec {
+    pub region: Spanned<RegionSpec>,
+    pub velocity: Numbers,
 }
 
 #[derive(Debug, Deserialize)]

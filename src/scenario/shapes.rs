@@ -28,10 +28,14 @@ pub enum Shape {
     File {
         path: PathBuf,
     },
+    /// Wall layers around the box [min, max]: `layers` particle layers outside each face, except the faces
+    /// listed open (`open[axis][0]` the low face, `[1]` the high face). Lattice-aligned with a box fill of the
+    /// same interior, so fluid and wall particles sit one spacing apart across the face.
+    Container { min: Vec3, max: Vec3, layers: usize, open: [[bool; 2]; 3] },
 }
 
 /// The names `type` accepts.
-pub const SHAPE_TYPES: &[&str] = &["box", "sphere", "cylinder", "point", "file"];
+pub const SHAPE_TYPES: &[&str] = &["box", "sphere", "cylinder", "point", "file", "container"];
 
 impl Shape {
     /// A count estimate before generating, to refuse absurd resolutions early.
@@ -46,10 +50,14 @@ impl Shape {
                     std::f64::consts::PI * radius * radius
                 }
             }
-            Shape::Cylinder { radius, length, .. } => {
-                std::f64::consts::PI * radius * radius * length
-            }
+            Shape::Cylinder { radius, length, .. } => std::f64::consts::PI * radius * radius * length,
             Shape::Point { .. } | Shape::File { .. } => return 1.0,
+            Shape::Container { min, max, layers, .. } => {
+                let t = *layers as f64 * spacing;
+                let outer: f64 = (0..dim).map(|a| max[a] - min[a] + 2.0 * t).product();
+                let inner: f64 = (0..dim).map(|a| max[a] - min[a]).product();
+                outer - inner
+            }
         };
         vol / cell
     }
@@ -73,9 +81,8 @@ impl Shape {
                 for k in 0..n[2] {
                     for j in 0..n[1] {
                         for i in 0..n[0] {
-                            let mut p = min
-                                + Vec3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5)
-                                    .component_mul(&d);
+                            let mut p =
+                                min + Vec3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5).component_mul(&d);
                             if dim == 2 {
                                 p.z = 0.0;
                             }
@@ -90,12 +97,7 @@ impl Shape {
                 let pts = lattice_around(center, *radius, spacing, dim, |o| o.norm() < *radius);
                 Ok((pts, cell))
             }
-            Shape::Cylinder {
-                center,
-                axis,
-                radius,
-                length,
-            } => {
+            Shape::Cylinder { center, axis, radius, length } => {
                 let (ax, r, l) = (*axis, *radius, *length);
                 let mid = center + Vec3::ith(ax, 0.5 * l);
                 let reach = r.max(0.5 * l);
@@ -107,19 +109,14 @@ impl Shape {
                 Ok((pts, cell))
             }
             Shape::Point { position } => Ok((vec![*position], cell)),
+            Shape::Container { min, max, layers, open } => Ok((container(min, max, *layers, open, spacing, dim), cell)),
             Shape::File { path } => Ok((read_points(path, dim)?, cell)),
         }
     }
 }
 
 /// Lattice points c + (i + ½) Δx (per axis), within `reach` of c, kept where `inside(offset)` holds.
-fn lattice_around(
-    c: &Vec3,
-    reach: f64,
-    dx: f64,
-    dim: usize,
-    inside: impl Fn(&Vec3) -> bool,
-) -> Vec<Vec3> {
+fn lattice_around(c: &Vec3, reach: f64, dx: f64, dim: usize, inside: impl Fn(&Vec3) -> bool) -> Vec<Vec3> {
     let m = (reach / dx).ceil() as i64 + 1;
     let zr = if dim == 3 { -m..m } else { 0..1 };
     let mut pts = Vec::new();
@@ -137,45 +134,55 @@ fn lattice_around(
     pts
 }
 
+fn container(min: &Vec3, max: &Vec3, layers: usize, open: &[[bool; 2]; 3], dx: f64, dim: usize) -> Vec<Vec3> {
+    let l = layers as i64;
+    let n: Vec<i64> = (0..3).map(|a| if a < dim { ((max[a] - min[a]) / dx).round() as i64 } else { 1 }).collect();
+    let range = |a: usize| -> std::ops::Range<i64> {
+        if a >= dim {
+            0..1
+        } else {
+            (if open[a][0] { 0 } else { -l })..(if open[a][1] { n[a] } else { n[a] + l })
+        }
+    };
+    let mut pts = Vec::new();
+    for k in range(2) {
+        for j in range(1) {
+            for i in range(0) {
+                let idx = [i, j, k];
+                if (0..dim).all(|a| idx[a] >= 0 && idx[a] < n[a]) {
+                    continue;
+                }
+                let mut p = Vec3::zeros();
+                for a in 0..dim {
+                    p[a] = min[a] + (idx[a] as f64 + 0.5) * dx;
+                }
+                pts.push(p);
+            }
+        }
+    }
+    pts
+}
+
 /// Reads a point file: one point per line, `dim` numbers separated by commas or blanks; blank lines and
 /// lines starting with `#` are skipped; a header line of names is allowed first.
 pub fn read_points(path: &Path, dim: usize) -> Result<Vec<Vec3>, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("cannot read point file {}: {e}", path.display()))?;
+    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read point file {}: {e}", path.display()))?;
     let mut pts = Vec::new();
     for (k, line) in text.lines().enumerate() {
         let t = line.trim();
         if t.is_empty() || t.starts_with('#') {
             continue;
         }
-        let fields: Vec<&str> = t
-            .split(|c: char| c == ',' || c.is_whitespace())
-            .filter(|s| !s.is_empty())
-            .collect();
+        let fields: Vec<&str> = t.split(|c: char| c == ',' || c.is_whitespace()).filter(|s| !s.is_empty()).collect();
         let nums: Result<Vec<f64>, _> = fields.iter().map(|s| s.parse::<f64>()).collect();
         match nums {
             Err(_) if pts.is_empty() && k == 0 => continue, // header
-            Err(_) => {
-                return Err(format!(
-                    "{}:{}: not a list of numbers: `{t}`",
-                    path.display(),
-                    k + 1
-                ))
-            }
+            Err(_) => return Err(format!("{}:{}: not a list of numbers: `{t}`", path.display(), k + 1)),
             Ok(v) if v.len() != dim => {
-                return Err(format!(
-                    "{}:{}: expected {dim} coordinates, found {}",
-                    path.display(),
-                    k + 1,
-                    v.len()
-                ))
+                return Err(format!("{}:{}: expected {dim} coordinates, found {}", path.display(), k + 1, v.len()))
             }
             Ok(v) if v.iter().any(|x| !x.is_finite()) => {
-                return Err(format!(
-                    "{}:{}: coordinates must be finite",
-                    path.display(),
-                    k + 1
-                ))
+                return Err(format!("{}:{}: coordinates must be finite", path.display(), k + 1))
             }
             Ok(v) => pts.push(Vec3::new(v[0], v[1], if dim == 3 { v[2] } else { 0.0 })),
         }
@@ -189,10 +196,7 @@ mod tests {
 
     #[test]
     fn box_fill_has_exact_volume() {
-        let s = Shape::Box {
-            min: Vec3::zeros(),
-            max: Vec3::new(1.0, 0.5, 0.25),
-        };
+        let s = Shape::Box { min: Vec3::zeros(), max: Vec3::new(1.0, 0.5, 0.25) };
         let (p, v) = s.generate(0.05, 3).unwrap();
         assert_eq!(p.len(), 20 * 10 * 5);
         assert!((p.len() as f64 * v - 0.125).abs() < 1e-12);
@@ -203,27 +207,28 @@ mod tests {
     }
 
     #[test]
+    fn container_surrounds_the_box_fill() {
+        let open = [[false; 2], [false, true], [false; 2]];
+        let c = Shape::Container { min: Vec3::zeros(), max: Vec3::new(1.0, 0.5, 0.0), layers: 3, open };
+        let (walls, _) = c.generate(0.1, 2).unwrap();
+        // 2-D tank open at the top: (10 + 6) x (5 + 3) lattice minus the 10 x 5 interior
+        assert_eq!(walls.len(), 16 * 8 - 50);
+        let (fluid, _) = Shape::Box { min: Vec3::zeros(), max: Vec3::new(1.0, 0.5, 0.0) }.generate(0.1, 2).unwrap();
+        let closest =
+            walls.iter().map(|w| fluid.iter().map(|f| (w - f).norm()).fold(f64::MAX, f64::min)).fold(f64::MAX, f64::min);
+        assert!((closest - 0.1).abs() < 1e-12, "fluid and walls one spacing apart, got {closest}");
+        assert!(walls.iter().all(|w| w.y < 0.5));
+    }
+
+    #[test]
     fn sphere_and_cylinder_volumes_converge() {
-        let (p, v) = Shape::Sphere {
-            center: Vec3::new(1.0, 2.0, 3.0),
-            radius: 1.0,
-        }
-        .generate(0.05, 3)
-        .unwrap();
+        let (p, v) = Shape::Sphere { center: Vec3::new(1.0, 2.0, 3.0), radius: 1.0 }.generate(0.05, 3).unwrap();
         let vol = p.len() as f64 * v;
         assert!((vol - 4.18879).abs() / 4.18879 < 0.01, "{vol}");
-        let c = Shape::Cylinder {
-            center: Vec3::zeros(),
-            axis: 2,
-            radius: 0.5,
-            length: 2.0,
-        };
+        let c = Shape::Cylinder { center: Vec3::zeros(), axis: 2, radius: 0.5, length: 2.0 };
         let (p, v) = c.generate(0.05, 3).unwrap();
         let vol = p.len() as f64 * v;
-        assert!(
-            (vol - std::f64::consts::FRAC_PI_2).abs() / std::f64::consts::FRAC_PI_2 < 0.01,
-            "{vol}"
-        );
+        assert!((vol - std::f64::consts::FRAC_PI_2).abs() / std::f64::consts::FRAC_PI_2 < 0.01, "{vol}");
         assert!(p.iter().all(|q| q.z > 0.0 && q.z < 2.0));
     }
 }

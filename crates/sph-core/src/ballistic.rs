@@ -59,11 +59,7 @@ pub struct Gravity {
 
 impl Gravity {
     pub fn new(g: Vec3, bodies: Vec<BodyId>) -> Self {
-        Self {
-            g,
-            bodies,
-            reference: 0.0,
-        }
+        Self { g, bodies, reference: 0.0 }
     }
     fn potential_sum(&self, world: &World) -> f64 {
         self.bodies
@@ -81,10 +77,7 @@ impl Stage for Gravity {
         "gravity"
     }
     fn access(&self) -> Access {
-        Access {
-            reads: self.bodies.clone(),
-            writes: self.bodies.clone(),
-        }
+        Access { reads: self.bodies.clone(), writes: self.bodies.clone() }
     }
     fn init(&mut self, world: &mut World) -> Result<(), SimError> {
         self.reference = self.potential_sum(world);
@@ -93,20 +86,12 @@ impl Stage for Gravity {
     fn forces(&mut self, world: &mut World, _ctx: &StepCtx) -> Result<(), SimError> {
         let g = self.g;
         for &b in &self.bodies {
-            world.bodies[b]
-                .particles
-                .acceleration
-                .par_iter_mut()
-                .with_min_len(4096)
-                .for_each(|a| *a += g);
+            world.bodies[b].particles.acceleration.par_iter_mut().with_min_len(4096).for_each(|a| *a += g);
         }
         Ok(())
     }
     fn energy(&self, world: &World) -> EnergyShare {
-        EnergyShare {
-            external_work: self.potential_sum(world) - self.reference,
-            ..Default::default()
-        }
+        EnergyShare { external_work: self.potential_sum(world) - self.reference, ..Default::default() }
     }
 }
 
@@ -131,21 +116,8 @@ pub struct Load {
 }
 
 impl Load {
-    pub fn new(
-        name: impl Into<String>,
-        body: BodyId,
-        selection: Selection,
-        kind: LoadKind,
-        ramp: Ramp,
-    ) -> Self {
-        Self {
-            name: name.into(),
-            body,
-            selection,
-            kind,
-            ramp,
-            work: 0.0,
-        }
+    pub fn new(name: impl Into<String>, body: BodyId, selection: Selection, kind: LoadKind, ramp: Ramp) -> Self {
+        Self { name: name.into(), body, selection, kind, ramp, work: 0.0 }
     }
     /// The force on particle i of mass m at load factor s.
     #[inline]
@@ -162,10 +134,7 @@ impl Stage for Load {
         &self.name
     }
     fn access(&self) -> Access {
-        Access {
-            reads: vec![self.body],
-            writes: vec![self.body],
-        }
+        Access { reads: vec![self.body], writes: vec![self.body] }
     }
     fn after_drift(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
         // velocities are v_{n+1/2} here and positions have just moved by v dt
@@ -186,9 +155,7 @@ impl Stage for Load {
         match &self.selection {
             Selection::All => {
                 let (acc, mass) = (&mut p.acceleration, &p.mass);
-                acc.par_iter_mut()
-                    .zip(mass.par_iter())
-                    .for_each(|(a, &m)| *a += self.force(m, count, s) / m);
+                acc.par_iter_mut().zip(mass.par_iter()).for_each(|(a, &m)| *a += self.force(m, count, s) / m);
             }
             Selection::Indices(idx) => {
                 for &i in idx {
@@ -201,10 +168,7 @@ impl Stage for Load {
         Ok(())
     }
     fn energy(&self, _world: &World) -> EnergyShare {
-        EnergyShare {
-            external_work: self.work,
-            ..Default::default()
-        }
+        EnergyShare { external_work: self.work, ..Default::default() }
     }
 }
 
@@ -224,22 +188,9 @@ pub struct Plane {
 impl Plane {
     /// # Panics
     /// If the normal is zero or restitution is outside [0, 1] (the scene loader refuses these first).
-    pub fn new(
-        name: impl Into<String>,
-        point: Vec3,
-        normal: Vec3,
-        restitution: f64,
-        bodies: Vec<BodyId>,
-    ) -> Self {
+    pub fn new(name: impl Into<String>, point: Vec3, normal: Vec3, restitution: f64, bodies: Vec<BodyId>) -> Self {
         assert!(normal.norm() > 0.0 && (0.0..=1.0).contains(&restitution));
-        Self {
-            name: name.into(),
-            point,
-            normal: normal.normalize(),
-            restitution,
-            bodies,
-            dissipated: 0.0,
-        }
+        Self { name: name.into(), point, normal: normal.normalize(), restitution, bodies, dissipated: 0.0 }
     }
 }
 
@@ -248,10 +199,7 @@ impl Stage for Plane {
         &self.name
     }
     fn access(&self) -> Access {
-        Access {
-            reads: self.bodies.clone(),
-            writes: self.bodies.clone(),
-        }
+        Access { reads: self.bodies.clone(), writes: self.bodies.clone() }
     }
     fn after_drift(&mut self, world: &mut World, _ctx: &StepCtx) -> Result<(), SimError> {
         let (n, x0, e) = (self.normal, self.point, self.restitution);
@@ -276,10 +224,7 @@ impl Stage for Plane {
         Ok(())
     }
     fn energy(&self, _world: &World) -> EnergyShare {
-        EnergyShare {
-            dissipated: self.dissipated,
-            ..Default::default()
-        }
+        EnergyShare { dissipated: self.dissipated, ..Default::default() }
     }
 }
 
@@ -310,10 +255,7 @@ impl FixedComponents {
         };
         match &self.selection {
             Selection::All => {
-                p.velocity
-                    .par_iter_mut()
-                    .zip(p.acceleration.par_iter_mut())
-                    .for_each(|(v, a)| set(v, a));
+                p.velocity.par_iter_mut().zip(p.acceleration.par_iter_mut()).for_each(|(v, a)| set(v, a));
             }
             Selection::Indices(idx) => {
                 for &i in idx {
@@ -330,10 +272,7 @@ impl Stage for FixedComponents {
         "fixed_components"
     }
     fn access(&self) -> Access {
-        Access {
-            reads: vec![],
-            writes: vec![self.body],
-        }
+        Access { reads: vec![], writes: vec![self.body] }
     }
     fn init(&mut self, world: &mut World) -> Result<(), SimError> {
         self.apply(world, false);

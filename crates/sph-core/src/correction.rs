@@ -26,10 +26,7 @@ pub struct MomentMatrix {
 
 impl MomentMatrix {
     pub fn new(dim: usize) -> Self {
-        Self {
-            b: Mat3::zeros(),
-            dim,
-        }
+        Self { b: Mat3::zeros(), dim }
     }
 
     /// Add neighbour j: `grad` = ∇_i W(x_i − x_j), `xji` = x_j − x_i, `vj` = its volume.
@@ -64,9 +61,7 @@ impl MomentMatrix {
                     Err(CorrectionError::Degenerate { condition })
                 }
             }
-            None => Err(CorrectionError::Degenerate {
-                condition: f64::INFINITY,
-            }),
+            None => Err(CorrectionError::Degenerate { condition: f64::INFINITY }),
         }
     }
 }
@@ -90,11 +85,8 @@ mod tests {
         for k in 0..nz {
             for j in 0..n {
                 for i in 0..n {
-                    let mut p = Vec3::new(
-                        i as f64 + 0.5,
-                        j as f64 + 0.5,
-                        if dim == 3 { k as f64 + 0.5 } else { 0.0 },
-                    ) * dx;
+                    let mut p =
+                        Vec3::new(i as f64 + 0.5, j as f64 + 0.5, if dim == 3 { k as f64 + 0.5 } else { 0.0 }) * dx;
                     for c in 0..dim {
                         p[c] += rng.random_range(-0.3..0.3) * dx;
                         // stretch: spacing varies by a factor ~2 across the cloud
@@ -114,11 +106,7 @@ mod tests {
             for kind in [KernelKind::CubicSpline, KernelKind::WendlandC2] {
                 let k = Kernel::new(kind, dim);
                 let (pts, vol, h) = cloud(dim, n, 7 + dim as u64);
-                let a = if dim == 3 {
-                    Vec3::new(1.7, -0.4, 2.3)
-                } else {
-                    Vec3::new(1.7, -0.4, 0.0)
-                };
+                let a = if dim == 3 { Vec3::new(1.7, -0.4, 2.3) } else { Vec3::new(1.7, -0.4, 0.0) };
                 let f = |x: &Vec3| a.dot(x) + 0.9;
                 let mut worst_plain: f64 = 0.0;
                 for (i, xi) in pts.iter().enumerate() {
@@ -133,21 +121,13 @@ mod tests {
                         m.add(vol[j], &g, &(xj - xi));
                         raw += g * (vol[j] * (f(xj) - f(xi)));
                     }
-                    let l = m
-                        .inverse(DEFAULT_MAX_CONDITION)
-                        .expect("well-posed neighbourhood");
+                    let l = m.inverse(DEFAULT_MAX_CONDITION).expect("well-posed neighbourhood");
                     let grad = l * raw;
-                    assert!(
-                        (grad - a).norm() < 1e-10 * a.norm(),
-                        "{dim}-D particle {i}: {grad:?} vs {a:?}"
-                    );
+                    assert!((grad - a).norm() < 1e-10 * a.norm(), "{dim}-D particle {i}: {grad:?} vs {a:?}");
                     worst_plain = worst_plain.max((raw - a).norm() / a.norm());
                 }
                 // The uncorrected estimate is far off at the free surface: the correction matters.
-                assert!(
-                    worst_plain > 0.2,
-                    "plain SPH gradient unexpectedly accurate ({worst_plain})"
-                );
+                assert!(worst_plain > 0.2, "plain SPH gradient unexpectedly accurate ({worst_plain})");
             }
         }
     }
@@ -162,9 +142,6 @@ mod tests {
             let xj = Vec3::new(t, 0.0, 0.0); // collinear
             m.add(1.0, &k.grad(xi - xj, h), &(xj - xi));
         }
-        assert!(matches!(
-            m.inverse(DEFAULT_MAX_CONDITION),
-            Err(CorrectionError::Degenerate { .. })
-        ));
+        assert!(matches!(m.inverse(DEFAULT_MAX_CONDITION), Err(CorrectionError::Degenerate { .. })));
     }
 }

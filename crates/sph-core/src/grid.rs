@@ -62,14 +62,8 @@ pub enum GridError {
     BadDimension(usize),
     #[error("axis {axis} is periodic but no domain box is given")]
     PeriodicWithoutDomain { axis: usize },
-    #[error(
-        "periodic axis {axis} has length {length}, shorter than twice the search radius {radius}"
-    )]
-    PeriodTooShort {
-        axis: usize,
-        length: f64,
-        radius: f64,
-    },
+    #[error("periodic axis {axis} has length {length}, shorter than twice the search radius {radius}")]
+    PeriodTooShort { axis: usize, length: f64, radius: f64 },
     #[error("domain box is empty or inverted along axis {axis}")]
     EmptyDomain { axis: usize },
 }
@@ -138,16 +132,10 @@ impl NeighborGrid {
                 }
             }
             if config.periodic[axis] {
-                let d = config
-                    .domain
-                    .ok_or(GridError::PeriodicWithoutDomain { axis })?;
+                let d = config.domain.ok_or(GridError::PeriodicWithoutDomain { axis })?;
                 let length = d.max[axis] - d.min[axis];
                 if length < 2.0 * r {
-                    return Err(GridError::PeriodTooShort {
-                        axis,
-                        length,
-                        radius: r,
-                    });
+                    return Err(GridError::PeriodTooShort { axis, length, radius: r });
                 }
                 period[axis] = length;
             }
@@ -223,17 +211,13 @@ impl NeighborGrid {
             n += b.len();
         }
         self.body_offsets.push(n);
-        assert!(
-            n < u32::MAX as usize,
-            "more particles than a u32 index holds"
-        );
+        assert!(n < u32::MAX as usize, "more particles than a u32 index holds");
         self.layout(bodies, n);
 
         // 1. cell of every particle
         self.cell_of.resize(n, 0);
         {
-            let (origin, cell, dims, periodic) =
-                (self.origin, self.cell, self.dims, self.config.periodic);
+            let (origin, cell, dims, periodic) = (self.origin, self.cell, self.dims, self.config.periodic);
             let mut rest: &mut [u32] = &mut self.cell_of;
             for b in bodies {
                 let (head, tail) = rest.split_at_mut(b.len());
@@ -300,16 +284,13 @@ impl NeighborGrid {
             bodies[b][g - offsets[b]]
         };
         let rank = SharedMut(self.rank.as_mut_ptr());
-        self.sorted_pos
-            .par_iter_mut()
-            .zip(self.sorted.par_iter())
-            .enumerate()
-            .with_min_len(4096)
-            .for_each(|(k, (p, &i))| {
+        self.sorted_pos.par_iter_mut().zip(self.sorted.par_iter()).enumerate().with_min_len(4096).for_each(
+            |(k, (p, &i))| {
                 *p = fetch(i as usize);
                 // SAFETY: `sorted` is a permutation, so every i is written once.
                 unsafe { rank.write(i as usize, k as u32) };
-            });
+            },
+        );
     }
 
     /// Choose origin, cell size and cell counts for this rebuild.
@@ -320,9 +301,7 @@ impl NeighborGrid {
             Some(d) => d,
             None => {
                 let full = bounding_box(bodies).unwrap_or(Aabb::new(Vec3::zeros(), Vec3::zeros()));
-                let cells_at_radius: f64 = (0..dim)
-                    .map(|a| extent_cells(full.extent()[a], r))
-                    .product();
+                let cells_at_radius: f64 = (0..dim).map(|a| extent_cells(full.extent()[a], r)).product();
                 if cells_at_radius > (MAX_CELLS_PER_PARTICLE * n).max(4096) as f64 {
                     // A few far particles would stretch the cells over everyone: grid the bulk only.
                     // Particles outside the box fall in its edge cells, so no neighbour is lost.
@@ -454,13 +433,18 @@ impl NeighborGrid {
         if axis >= self.config.dim || n == 1 {
             return ([0, 0, 0], 1);
         }
-        let c = axis_cell(
-            x[axis],
-            self.origin[axis],
-            self.cell[axis],
-            n,
-            self.config.periodic[axis],
-        ) as i64;
+        let periodic = self.config.periodic[axis];
+        let c = axis_cell(x[axis], self.origin[axis], self.cell[axis], n, periodic) as i64;
+        if !periodic {
+            // the common case: a contiguous, already sorted run
+            let lo = (c - 1).max(0) as usize;
+            let hi = (c + 1).min(n as i64 - 1) as usize;
+            let mut out = [0usize; 3];
+            for (k, v) in (lo..=hi).enumerate() {
+                out[k] = v;
+            }
+            return (out, hi - lo + 1);
+        }
         let mut out = [0usize; 3];
         let mut len = 0;
         let mut push = |v: usize| {
@@ -485,24 +469,17 @@ impl NeighborGrid {
     pub fn neighbor_list(&self) -> NeighborList {
         let n = self.len();
         let mut counts = vec![0u32; n];
-        counts
-            .par_iter_mut()
-            .enumerate()
-            .with_min_len(1024)
-            .for_each(|(i, c)| {
-                let mut k = 0u32;
-                self.for_each_neighbor(i, |_, _, _| k += 1);
-                *c = k;
-            });
+        counts.par_iter_mut().enumerate().with_min_len(1024).for_each(|(i, c)| {
+            let mut k = 0u32;
+            self.for_each_neighbor(i, |_, _, _| k += 1);
+            *c = k;
+        });
         let mut offsets = Vec::with_capacity(n + 1);
         let mut total = 0usize;
         offsets.push(0u32);
         for c in &counts {
             total += *c as usize;
-            assert!(
-                total < u32::MAX as usize,
-                "neighbour list overflows u32 offsets"
-            );
+            assert!(total < u32::MAX as usize, "neighbour list overflows u32 offsets");
             offsets.push(total as u32);
         }
         let mut neighbors = vec![0u32; total];
@@ -513,17 +490,13 @@ impl NeighborGrid {
             slices.push(head);
             rest = tail;
         }
-        slices
-            .into_par_iter()
-            .enumerate()
-            .with_min_len(1024)
-            .for_each(|(i, out)| {
-                let mut k = 0;
-                self.for_each_neighbor(i, |j, _, _| {
-                    out[k] = j as u32;
-                    k += 1;
-                });
+        slices.into_par_iter().enumerate().with_min_len(1024).for_each(|(i, out)| {
+            let mut k = 0;
+            self.for_each_neighbor(i, |j, _, _| {
+                out[k] = j as u32;
+                k += 1;
             });
+        });
         NeighborList { offsets, neighbors }
     }
 }
@@ -541,20 +514,10 @@ fn axis_cell(x: f64, origin: f64, cell: f64, n: usize, periodic: bool) -> usize 
 }
 
 #[inline]
-fn cell_index(
-    p: &Vec3,
-    origin: &Vec3,
-    cell: &Vec3,
-    dims: &[usize; 3],
-    periodic: &[bool; 3],
-) -> usize {
+fn cell_index(p: &Vec3, origin: &Vec3, cell: &Vec3, dims: &[usize; 3], periodic: &[bool; 3]) -> usize {
     let cx = axis_cell(p.x, origin.x, cell.x, dims[0], periodic[0]);
     let cy = axis_cell(p.y, origin.y, cell.y, dims[1], periodic[1]);
-    let cz = if dims[2] == 1 {
-        0
-    } else {
-        axis_cell(p.z, origin.z, cell.z, dims[2], periodic[2])
-    };
+    let cz = if dims[2] == 1 { 0 } else { axis_cell(p.z, origin.z, cell.z, dims[2], periodic[2]) };
     (cz * dims[1] + cy) * dims[0] + cx
 }
 
@@ -605,15 +568,7 @@ pub fn bounding_box(bodies: &[&[Vec3]]) -> Option<Aabb> {
         (a, None) => a,
         (None, b) => b,
     };
-    bodies
-        .iter()
-        .map(|b| {
-            b.par_iter()
-                .with_min_len(8192)
-                .fold(|| None, fold)
-                .reduce(|| None, merge)
-        })
-        .fold(None, merge)
+    bodies.iter().map(|b| b.par_iter().with_min_len(8192).fold(|| None, fold).reduce(|| None, merge)).fold(None, merge)
 }
 
 /// Compressed (CSR) neighbour lists: the neighbours of i are `neighbors[offsets[i]..offsets[i + 1]]`.
@@ -685,18 +640,12 @@ mod tests {
 
     fn clustered(n: usize, seed: u64) -> Vec<Vec3> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let centres: Vec<Vec3> = (0..5)
-            .map(|_| Vec3::new(rng.random(), rng.random(), rng.random()))
-            .collect();
+        let centres: Vec<Vec3> = (0..5).map(|_| Vec3::new(rng.random(), rng.random(), rng.random())).collect();
         (0..n)
             .map(|k| {
                 let c = centres[k % 5];
                 let s = if k % 7 == 0 { 0.5 } else { 0.02 };
-                c + Vec3::new(
-                    rng.random_range(-s..s),
-                    rng.random_range(-s..s),
-                    rng.random_range(-s..s),
-                )
+                c + Vec3::new(rng.random_range(-s..s), rng.random_range(-s..s), rng.random_range(-s..s))
             })
             .collect()
     }
@@ -705,12 +654,7 @@ mod tests {
     fn matches_brute_force_uniform_2d_and_3d() {
         for dim in [2, 3] {
             let pts = uniform(1500, dim, 11, 1.0);
-            let cfg = GridConfig {
-                radius: 0.08,
-                dim,
-                domain: None,
-                periodic: [false; 3],
-            };
+            let cfg = GridConfig { radius: 0.08, dim, domain: None, periodic: [false; 3] };
             let mut g = NeighborGrid::new(cfg).unwrap();
             g.update_single(&pts);
             assert_eq!(from_grid(&g), brute(&pts, &g));
@@ -721,18 +665,8 @@ mod tests {
     fn matches_brute_force_clustered() {
         let mut pts = clustered(2000, 3);
         // a few far outliers stretch the bounding box: the grid must still find every pair
-        pts.extend([
-            Vec3::new(50.0, 0.2, 0.2),
-            Vec3::new(50.005, 0.2, 0.2),
-            Vec3::new(-30.0, 9.0, 0.0),
-        ]);
-        let mut g = NeighborGrid::new(GridConfig {
-            radius: 0.01,
-            dim: 3,
-            domain: None,
-            periodic: [false; 3],
-        })
-        .unwrap();
+        pts.extend([Vec3::new(50.0, 0.2, 0.2), Vec3::new(50.005, 0.2, 0.2), Vec3::new(-30.0, 9.0, 0.0)]);
+        let mut g = NeighborGrid::new(GridConfig { radius: 0.01, dim: 3, domain: None, periodic: [false; 3] }).unwrap();
         g.update_single(&pts);
         assert_eq!(from_grid(&g), brute(&pts, &g));
     }
@@ -741,37 +675,19 @@ mod tests {
     fn matches_brute_force_periodic() {
         let dom = Aabb::new(Vec3::new(-0.5, 0.0, 0.0), Vec3::new(0.5, 0.25, 1.0));
         // some particles slightly outside the box on the periodic axes too
-        let mut pts: Vec<Vec3> = uniform(1500, 3, 5, 1.0)
-            .into_iter()
-            .map(|p| Vec3::new(p.x * 1.04 - 0.52, p.y * 0.25, p.z))
-            .collect();
+        let mut pts: Vec<Vec3> =
+            uniform(1500, 3, 5, 1.0).into_iter().map(|p| Vec3::new(p.x * 1.04 - 0.52, p.y * 0.25, p.z)).collect();
         pts.push(Vec3::new(0.499, 0.1, 0.5));
         pts.push(Vec3::new(-0.499, 0.1, 0.5));
-        for periodic in [
-            [true, false, false],
-            [true, true, false],
-            [true, true, true],
-        ] {
+        for periodic in [[true, false, false], [true, true, false], [true, true, true]] {
             for radius in [0.05, 0.12] {
-                let cfg = GridConfig {
-                    radius,
-                    dim: 3,
-                    domain: Some(dom),
-                    periodic,
-                };
+                let cfg = GridConfig { radius, dim: 3, domain: Some(dom), periodic };
                 let mut g = NeighborGrid::new(cfg).unwrap();
                 g.update_single(&pts);
                 let got = from_grid(&g);
-                assert_eq!(
-                    got,
-                    brute(&pts, &g),
-                    "periodic {periodic:?} radius {radius}"
-                );
+                assert_eq!(got, brute(&pts, &g), "periodic {periodic:?} radius {radius}");
                 let n = pts.len();
-                assert!(
-                    got[n - 1].contains(&(n as u32 - 2)),
-                    "pair across the periodic x boundary"
-                );
+                assert!(got[n - 1].contains(&(n as u32 - 2)), "pair across the periodic x boundary");
             }
         }
     }
@@ -780,13 +696,7 @@ mod tests {
     fn csr_matches_sweep_and_multiple_bodies_number_globally() {
         let a = uniform(700, 3, 1, 1.0);
         let b = uniform(300, 3, 2, 1.0);
-        let mut g = NeighborGrid::new(GridConfig {
-            radius: 0.1,
-            dim: 3,
-            domain: None,
-            periodic: [false; 3],
-        })
-        .unwrap();
+        let mut g = NeighborGrid::new(GridConfig { radius: 0.1, dim: 3, domain: None, periodic: [false; 3] }).unwrap();
         g.update(&[&a, &b]);
         assert_eq!(g.body_offsets(), &[0, 700, 1000]);
         let all: Vec<Vec3> = a.iter().chain(b.iter()).copied().collect();
@@ -804,18 +714,10 @@ mod tests {
         let mut pts = uniform(120_000, 3, 9, 1.0);
         pts.push(Vec3::new(1e6, -3e5, 2.0)); // one far particle must not blow up the cell count
         let run = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             pool.install(|| {
-                let mut g = NeighborGrid::new(GridConfig {
-                    radius: 0.02,
-                    dim: 3,
-                    domain: None,
-                    periodic: [false; 3],
-                })
-                .unwrap();
+                let mut g =
+                    NeighborGrid::new(GridConfig { radius: 0.02, dim: 3, domain: None, periodic: [false; 3] }).unwrap();
                 g.update_single(&pts);
                 let l = g.neighbor_list();
                 (g.sorted().to_vec(), l)
@@ -832,29 +734,10 @@ mod tests {
     #[test]
     fn bad_configs_are_refused() {
         let dom = Some(Aabb::new(Vec3::zeros(), Vec3::new(0.1, 1.0, 1.0)));
-        let e = NeighborGrid::new(GridConfig {
-            radius: 0.06,
-            dim: 3,
-            domain: dom,
-            periodic: [true, false, false],
-        });
+        let e = NeighborGrid::new(GridConfig { radius: 0.06, dim: 3, domain: dom, periodic: [true, false, false] });
         assert!(matches!(e, Err(GridError::PeriodTooShort { axis: 0, .. })));
-        let e = NeighborGrid::new(GridConfig {
-            radius: 0.06,
-            dim: 3,
-            domain: None,
-            periodic: [false, true, false],
-        });
-        assert!(matches!(
-            e,
-            Err(GridError::PeriodicWithoutDomain { axis: 1 })
-        ));
-        assert!(NeighborGrid::new(GridConfig {
-            radius: 0.0,
-            dim: 3,
-            domain: None,
-            periodic: [false; 3]
-        })
-        .is_err());
+        let e = NeighborGrid::new(GridConfig { radius: 0.06, dim: 3, domain: None, periodic: [false, true, false] });
+        assert!(matches!(e, Err(GridError::PeriodicWithoutDomain { axis: 1 })));
+        assert!(NeighborGrid::new(GridConfig { radius: 0.0, dim: 3, domain: None, periodic: [false; 3] }).is_err());
     }
 }

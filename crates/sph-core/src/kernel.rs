@@ -132,6 +132,15 @@ impl Kernel {
         }
     }
 
+    /// ∇_i W(x_i − x_j) for `rij = x_i − x_j` whose length `r` is already known.
+    #[inline]
+    pub fn grad_with_r(&self, rij: Vec3, r: f64, h: f64) -> Vec3 {
+        if r <= 1e-14 * h {
+            return Vec3::zeros();
+        }
+        rij * (self.dw_dr(r, h) / r)
+    }
+
     /// ∇_i W(x_i − x_j) for `rij = x_i − x_j`.
     #[inline]
     pub fn grad(&self, rij: Vec3, h: f64) -> Vec3 {
@@ -169,10 +178,7 @@ mod tests {
                 let k = Kernel::new(kind, dim);
                 let h = 0.37;
                 let s = lattice_sum(&k, h, h / 12.0);
-                assert!(
-                    (s - 1.0).abs() <= 1e-3,
-                    "{kind:?} {dim}-D integrates to {s}"
-                );
+                assert!((s - 1.0).abs() <= 1e-3, "{kind:?} {dim}-D integrates to {s}");
             }
         }
     }
@@ -206,10 +212,7 @@ mod tests {
                 let e = 1e-7;
                 let fd = (k.w(r + e, h) - k.w(r - e, h)) / (2.0 * e);
                 let an = k.dw_dr(r, h);
-                assert!(
-                    (fd - an).abs() < 1e-5 * k.w(0.0, h) / h,
-                    "{kind:?} r={r}: {fd} vs {an}"
-                );
+                assert!((fd - an).abs() < 1e-5 * k.w(0.0, h) / h, "{kind:?} r={r}: {fd} vs {an}");
             }
         }
     }

@@ -75,9 +75,7 @@ impl ParticleSet {
 
     /// Σ ½ m |v|², summed in a thread-count-independent order.
     pub fn kinetic_energy(&self) -> f64 {
-        reduce::sum(self.len(), |i| {
-            0.5 * self.mass[i] * self.velocity[i].norm_squared()
-        })
+        reduce::sum(self.len(), |i| 0.5 * self.mass[i] * self.velocity[i].norm_squared())
     }
     /// Σ m.
     pub fn total_mass(&self) -> f64 {
@@ -108,11 +106,8 @@ impl ParticleSet {
         use rayon::prelude::*;
         let bad = |v: &Vec3| !(v.x.is_finite() && v.y.is_finite() && v.z.is_finite());
         // causes first: a bad acceleration makes a bad velocity, which makes a bad position
-        let fields: [(&'static str, &[Vec3]); 3] = [
-            ("acceleration", &self.acceleration),
-            ("velocity", &self.velocity),
-            ("position", &self.position),
-        ];
+        let fields: [(&'static str, &[Vec3]); 3] =
+            [("acceleration", &self.acceleration), ("velocity", &self.velocity), ("position", &self.position)];
         fields
             .iter()
             .filter_map(|(name, f)| f.par_iter().position_first(bad).map(|i| (i, *name)))

@@ -14,10 +14,8 @@ pub fn sum(n: usize, f: impl Fn(usize) -> f64 + Sync) -> f64 {
     if n <= BLOCK {
         return (0..n).map(f).sum();
     }
-    let blocks: Vec<f64> = (0..n.div_ceil(BLOCK))
-        .into_par_iter()
-        .map(|b| (b * BLOCK..((b + 1) * BLOCK).min(n)).map(&f).sum())
-        .collect();
+    let blocks: Vec<f64> =
+        (0..n.div_ceil(BLOCK)).into_par_iter().map(|b| (b * BLOCK..((b + 1) * BLOCK).min(n)).map(&f).sum()).collect();
     blocks.iter().sum()
 }
 
@@ -34,11 +32,7 @@ pub fn for_each_sum<A: Send, B: Send>(
         .zip(b.par_chunks_mut(BLOCK))
         .enumerate()
         .map(|(k, (ca, cb))| {
-            ca.iter_mut()
-                .zip(cb.iter_mut())
-                .enumerate()
-                .map(|(j, (x, y))| f(k * BLOCK + j, x, y))
-                .sum::<f64>()
+            ca.iter_mut().zip(cb.iter_mut()).enumerate().map(|(j, (x, y))| f(k * BLOCK + j, x, y)).sum::<f64>()
         })
         .collect();
     blocks.iter().sum()
@@ -50,21 +44,9 @@ mod tests {
     fn sums_are_thread_count_independent() {
         let f = |i: usize| ((i as f64) * 0.37).sin() * 1e3 + 1e-7 * i as f64;
         let n = 1_000_003;
-        let one = rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
-            .build()
-            .unwrap()
-            .install(|| super::sum(n, f));
-        let two = rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap()
-            .install(|| super::sum(n, f));
-        let three = rayon::ThreadPoolBuilder::new()
-            .num_threads(3)
-            .build()
-            .unwrap()
-            .install(|| super::sum(n, f));
+        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| super::sum(n, f));
+        let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap().install(|| super::sum(n, f));
+        let three = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap().install(|| super::sum(n, f));
         assert_eq!(one.to_bits(), two.to_bits());
         assert_eq!(one.to_bits(), three.to_bits());
     }

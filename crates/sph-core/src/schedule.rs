@@ -12,11 +12,7 @@ use std::time::{Duration, Instant};
 pub enum TimeStepPolicy {
     /// Δt = min(courant × min over stages of their stable step, max_dt); a step below `min_dt` stops the
     /// run (it means the state has gone bad).
-    Adaptive {
-        courant: f64,
-        max_dt: f64,
-        min_dt: f64,
-    },
+    Adaptive { courant: f64, max_dt: f64, min_dt: f64 },
     /// A fixed Δt, refused if it exceeds any stage's stable step.
     Fixed { dt: f64 },
 }
@@ -25,11 +21,7 @@ impl TimeStepPolicy {
     /// One line for logs and output metadata.
     pub fn describe(&self) -> String {
         match self {
-            Self::Adaptive {
-                courant,
-                max_dt,
-                min_dt,
-            } => {
+            Self::Adaptive { courant, max_dt, min_dt } => {
                 format!("adaptive: dt = min({courant} x stable limit, {max_dt:e} s), stop below {min_dt:e} s")
             }
             Self::Fixed { dt } => format!("fixed: dt = {dt:e} s"),
@@ -74,19 +66,10 @@ impl Schedule {
     pub fn new(stages: Vec<Box<dyn Stage>>, policy: TimeStepPolicy) -> Self {
         let needs_grid = stages.iter().any(|s| s.needs_neighbours());
         let timings = Timings {
-            stages: stages
-                .iter()
-                .map(|s| (s.name().to_string(), Duration::ZERO))
-                .collect(),
+            stages: stages.iter().map(|s| (s.name().to_string(), Duration::ZERO)).collect(),
             ..Default::default()
         };
-        Self {
-            stages,
-            policy,
-            needs_grid,
-            timings,
-            initialised: false,
-        }
+        Self { stages, policy, needs_grid, timings, initialised: false }
     }
 
     pub fn policy(&self) -> TimeStepPolicy {
@@ -116,11 +99,7 @@ impl Schedule {
         for s in &mut self.stages {
             s.init(world)?;
         }
-        let ctx = StepCtx {
-            time: world.time,
-            dt: 0.0,
-            step: world.step,
-        };
+        let ctx = StepCtx { time: world.time, dt: 0.0, step: world.step };
         self.refresh_grid(world);
         self.evaluate_forces(world, &ctx)?;
         self.initialised = true;
@@ -129,10 +108,7 @@ impl Schedule {
 
     /// The smallest stage limit, if any stage has one.
     pub fn stable_limit(&self, world: &World) -> Option<StepLimit> {
-        self.stages
-            .iter()
-            .filter_map(|s| s.stable_dt(world))
-            .min_by(|a, b| a.dt.total_cmp(&b.dt))
+        self.stages.iter().filter_map(|s| s.stable_dt(world)).min_by(|a, b| a.dt.total_cmp(&b.dt))
     }
 
     /// The step to take now, and what bounds it.
@@ -155,22 +131,13 @@ impl Schedule {
                 }
                 Ok((dt, "fixed".into()))
             }
-            TimeStepPolicy::Adaptive {
-                courant,
-                max_dt,
-                min_dt,
-            } => {
+            TimeStepPolicy::Adaptive { courant, max_dt, min_dt } => {
                 let (dt, reason) = match limit {
                     Some(l) if courant * l.dt < max_dt => (courant * l.dt, l.reason),
                     _ => (max_dt, "max_dt".to_string()),
                 };
                 if dt.is_nan() || dt < min_dt {
-                    return Err(SimError::TimeStep {
-                        time: world.time,
-                        dt,
-                        min: min_dt,
-                        reason,
-                    });
+                    return Err(SimError::TimeStep { time: world.time, dt, min: min_dt, reason });
                 }
                 Ok((dt, reason))
             }
@@ -185,11 +152,7 @@ impl Schedule {
         drift(world, dt);
         world.time += dt;
         self.timings.integrate += t0.elapsed();
-        let ctx = StepCtx {
-            time: world.time,
-            dt,
-            step: world.step,
-        };
+        let ctx = StepCtx { time: world.time, dt, step: world.step };
         for (k, s) in self.stages.iter_mut().enumerate() {
             let t = Instant::now();
             s.after_drift(world, &ctx)?;
@@ -219,10 +182,7 @@ impl Schedule {
 
     fn evaluate_forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
         for b in &mut world.bodies {
-            b.particles
-                .acceleration
-                .par_iter_mut()
-                .for_each(|a| *a = crate::Vec3::zeros());
+            b.particles.acceleration.par_iter_mut().for_each(|a| *a = crate::Vec3::zeros());
         }
         for (k, s) in self.stages.iter_mut().enumerate() {
             let t = Instant::now();
@@ -250,22 +210,14 @@ impl Schedule {
 fn kick(world: &mut World, h: f64) {
     for b in world.bodies.iter_mut().filter(|b| !b.fixed) {
         let p = &mut b.particles;
-        p.velocity
-            .par_iter_mut()
-            .zip(p.acceleration.par_iter())
-            .with_min_len(4096)
-            .for_each(|(v, a)| *v += a * h);
+        p.velocity.par_iter_mut().zip(p.acceleration.par_iter()).with_min_len(4096).for_each(|(v, a)| *v += a * h);
     }
 }
 
 fn drift(world: &mut World, dt: f64) {
     for b in world.bodies.iter_mut().filter(|b| !b.fixed) {
         let p = &mut b.particles;
-        p.position
-            .par_iter_mut()
-            .zip(p.velocity.par_iter())
-            .with_min_len(4096)
-            .for_each(|(x, v)| *x += v * dt);
+        p.position.par_iter_mut().zip(p.velocity.par_iter()).with_min_len(4096).for_each(|(x, v)| *x += v * dt);
     }
 }
 
@@ -273,12 +225,7 @@ fn drift(world: &mut World, dt: f64) {
 pub fn check_finite(world: &World) -> Result<(), SimError> {
     for b in &world.bodies {
         if let Some((particle, field)) = b.particles.first_non_finite() {
-            return Err(SimError::NonFinite {
-                time: world.time,
-                body: b.name.clone(),
-                particle,
-                field: field.into(),
-            });
+            return Err(SimError::NonFinite { time: world.time, body: b.name.clone(), particle, field: field.into() });
         }
     }
     Ok(())

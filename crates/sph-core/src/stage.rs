@@ -58,27 +58,11 @@ impl std::ops::AddAssign for EnergyShare {
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum SimError {
     #[error("non-finite {field} at t = {time:.6e} s in body `{body}`, particle {particle} (the run went unstable)")]
-    NonFinite {
-        time: f64,
-        body: String,
-        particle: usize,
-        field: String,
-    },
+    NonFinite { time: f64, body: String, particle: usize, field: String },
     #[error("stage `{stage}` at t = {time:.6e} s: {message}")]
-    Stage {
-        stage: String,
-        time: f64,
-        body: Option<String>,
-        particle: Option<usize>,
-        message: String,
-    },
+    Stage { stage: String, time: f64, body: Option<String>, particle: Option<usize>, message: String },
     #[error("time step {dt:.3e} s from `{reason}` at t = {time:.6e} s is not a usable step (minimum {min:.3e} s)")]
-    TimeStep {
-        time: f64,
-        dt: f64,
-        min: f64,
-        reason: String,
-    },
+    TimeStep { time: f64, dt: f64, min: f64, reason: String },
 }
 
 /// One piece of physics in a step. Every hook has a do-nothing default.
@@ -121,5 +105,10 @@ pub trait Stage: Send {
     /// This stage's cumulative share of the energy balance.
     fn energy(&self, _world: &World) -> EnergyShare {
         EnergyShare::default()
+    }
+    /// Named scalar diagnostics written at every series time (`/series/monitors`), e.g. the mass that left
+    /// an open domain. The names must not change during a run.
+    fn monitors(&self, _world: &World) -> Vec<(String, f64)> {
+        Vec::new()
     }
 }

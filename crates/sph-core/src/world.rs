@@ -25,14 +25,7 @@ pub enum BodyKind {
 }
 
 impl BodyKind {
-    pub const ALL: [BodyKind; 6] = [
-        Self::Particles,
-        Self::Fluid,
-        Self::Shell,
-        Self::Solid,
-        Self::Rigid,
-        Self::Wall,
-    ];
+    pub const ALL: [BodyKind; 6] = [Self::Particles, Self::Fluid, Self::Shell, Self::Solid, Self::Rigid, Self::Wall];
     pub fn name(self) -> &'static str {
         match self {
             Self::Particles => "particles",
@@ -73,21 +66,8 @@ pub struct Body {
 }
 
 impl Body {
-    pub fn new(
-        name: impl Into<String>,
-        kind: BodyKind,
-        particles: ParticleSet,
-        spacing: f64,
-    ) -> Self {
-        Self {
-            name: name.into(),
-            kind,
-            particles,
-            spacing,
-            smoothing_length: 1.3 * spacing,
-            fixed: false,
-            data: None,
-        }
+    pub fn new(name: impl Into<String>, kind: BodyKind, particles: ParticleSet, spacing: f64) -> Self {
+        Self { name: name.into(), kind, particles, spacing, smoothing_length: 1.3 * spacing, fixed: false, data: None }
     }
 
     /// Every field of this body (kinematic ones first), by output name.
@@ -104,9 +84,7 @@ impl Body {
         self.data.as_deref().and_then(|d| d.as_any().downcast_ref())
     }
     pub fn data_mut<T: BodyData>(&mut self) -> Option<&mut T> {
-        self.data
-            .as_deref_mut()
-            .and_then(|d| d.as_any_mut().downcast_mut())
+        self.data.as_deref_mut().and_then(|d| d.as_any_mut().downcast_mut())
     }
 }
 
@@ -126,14 +104,7 @@ pub struct World {
 
 impl World {
     pub fn new(dim: usize) -> Self {
-        Self {
-            dim,
-            time: 0.0,
-            step: 0,
-            bodies: Vec::new(),
-            grid: None,
-            grid_bodies: Vec::new(),
-        }
+        Self { dim, time: 0.0, step: 0, bodies: Vec::new(), grid: None, grid_bodies: Vec::new() }
     }
 
     pub fn body_id(&self, name: &str) -> Option<BodyId> {
@@ -148,20 +119,14 @@ impl World {
     /// Rebuild the neighbour grid from the current positions of its bodies.
     pub fn update_grid(&mut self) {
         if let Some(grid) = &mut self.grid {
-            let slices: Vec<&[crate::Vec3]> = self
-                .grid_bodies
-                .iter()
-                .map(|&b| self.bodies[b].particles.position.as_slice())
-                .collect();
+            let slices: Vec<&[crate::Vec3]> =
+                self.grid_bodies.iter().map(|&b| self.bodies[b].particles.position.as_slice()).collect();
             grid.update(&slices);
         }
     }
 
     /// Kinetic energy of all bodies.
     pub fn kinetic_energy(&self) -> f64 {
-        self.bodies
-            .iter()
-            .map(|b| b.particles.kinetic_energy())
-            .sum()
+        self.bodies.iter().map(|b| b.particles.kinetic_energy()).sum()
     }
 }

@@ -1,0 +1,370 @@
+//! The weakly compressible fluid stage.
+//!
+//! Per step (inside the kick–drift–kick of [`sph_core::schedule`]):
+//! - after the drift: particles outside the open domain box are removed (mass and count recorded), and the
+//!   density takes its first half step ρ ← ρ + ½Δt Dρ;
+//! - forces: a predicted density ρ* = ρ + ½Δt Dρ gives the pressures; wall particles get a pressure,
+//!   density and (no-slip) velocity extrapolated from the fluid (Adami et al. 2012); then each fluid particle
+//!   sums over its neighbours
+//!   Dρ_i = Σ_j m_j v_ij·∇_iW_ij + δ h c₀ Σ_j 2 ψ_ij (x_j − x_i)·∇_iW_ij / r_ij² · V_j,
+//!   ψ_ij = (ρ_j − ρ_i) − ρ₀ g·(x_j − x_i)/c₀² (fluid pairs only; the hydrostatic part is not diffused),
+//!   a_i = −Σ_j m_j (p_i/ρ_i² + p_j/ρ_j² + Π_ij) ∇_iW_ij, with Monaghan's
+//!   Π_ij = (−α c₀ μ_ij + β μ_ij²)/ρ̄_ij, μ_ij = h v_ij·x_ij/(r_ij² + 0.01h²) when v_ij·x_ij < 0;
+//! - after the kick: the density's second half step with the new rate.
+//!
+//! Every loop writes only its own particle's entry; neighbours come from the scene's grid in a fixed
+//! order, so results do not depend on the thread count.
+
+use crate::eos::{Eos, Tension};
+use rayon::prelude::*;
+use sph_core::grid::Aabb;
+use sph_core::kernel::Kernel;
+use sph_core::particles::FieldRef;
+use sph_core::reduce;
+use sph_core::stage::{Access, EnergyShare, SimError, Stage, StepCtx, StepLimit};
+use sph_core::world::{BodyData, BodyId, World};
+use sph_core::Vec3;
+use std::any::Any;
+
+/// The fluid's own fields.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FluidData {
+    pub density: Vec<f64>,
+    pub pressure: Vec<f64>,
+    /// Dρ/dt from the last force evaluation.
+    pub density_rate: Vec<f64>,
+    /// Initial index of each particle (stays with it when others leave the domain).
+    pub id: Vec<i64>,
+}
+
+impl FluidData {
+    pub fn new(n: usize, rho0: f64) -> Self {
+        Self { density: vec![rho0; n], pressure: vec![0.0; n], density_rate: vec![0.0; n], id: (0..n as i64).collect() }
+    }
+}
+
+impl BodyData for FluidData {
+    fn fields(&self) -> Vec<(&'static str, FieldRef<'_>)> {
+        vec![
+            ("density", FieldRef::Scalar(&self.density)),
+            ("pressure", FieldRef::Scalar(&self.pressure)),
+            ("density_rate", FieldRef::Scalar(&self.density_rate)),
+            ("id", FieldRef::Int(&self.id)),
+        ]
+    }
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+    fn as_any_mut(&mut self) -> &mut dyn Any {
+        self
+    }
+}
+
+/// Physical and numerical parameters of one fluid body.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FluidParams {
+    pub eos: Eos,
+    pub tension: Tension,
+    /// Monaghan artificial viscosity (linear and quadratic).
+    pub alpha: f64,
+    pub beta: f64,
+    /// δ-SPH density diffusion coefficient (None: off).
+    pub delta: Option<f64>,
+    /// No-slip walls (else free slip).
+    pub no_slip: bool,
+    /// Gravity, for the hydrostatic parts of the wall pressure and of the density diffusion.
+    pub gravity: Vec3,
+    /// Open domain: particles leaving this box are removed.
+    pub domain: Option<Aabb>,
+}
+
+/// The fluid stage of one fluid body and the wall bodies that bound it.
+pub struct FluidStage {
+    fluid: BodyId,
+    walls: Vec<BodyId>,
+    params: FluidParams,
+    kernel: Kernel,
+    h: f64,
+    wall_volume: Vec<f64>,
+    wall_p: Vec<f64>,
+    wall_rho: Vec<f64>,
+    wall_v: Vec<Vec3>,
+    dissipated: f64,
+    tension_clamps: u64,
+    outflow_mass: f64,
+    outflow_count: u64,
+    name: String,
+}
+
+impl FluidStage {
+    pub fn new(fluid: BodyId, walls: Vec<BodyId>, params: FluidParams, kernel: Kernel, h: f64, name: String) -> Self {
+        Self {
+            fluid,
+            walls,
+            params,
+            kernel,
+            h,
+            wall_volume: Vec::new(),
+            wall_p: Vec::new(),
+            wall_rho: Vec::new(),
+            wall_v: Vec::new(),
+            dissipated: 0.0,
+            tension_clamps: 0,
+            outflow_mass: 0.0,
+            outflow_count: 0,
+            name,
+        }
+    }
+
+    /// Total mass of the particles that left the open domain so far.
+    pub fn outflow_mass(&self) -> f64 {
+        self.outflow_mass
+    }
+    pub fn outflow_count(&self) -> u64 {
+        self.outflow_count
+    }
+    /// How many times a pressure was clamped by the tension cut-off.
+    pub fn tension_clamps(&self) -> u64 {
+        self.tension_clamps
+    }
+
+    fn data<'w>(&self, world: &'w World) -> &'w FluidData {
+        world.bodies[self.fluid].data::<FluidData>().expect("fluid body carries FluidData")
+    }
+
+    fn remove_outside(&mut self, world: &mut World) {
+        let Some(dom) = self.params.domain else { return };
+        let dim = world.dim;
+        let body = &mut world.bodies[self.fluid];
+        let keep: Vec<bool> =
+            body.particles.position.par_iter().map(|p| (0..dim).all(|a| p[a] >= dom.min[a] && p[a] <= dom.max[a])).collect();
+        if keep.iter().all(|&k| k) {
+            return;
+        }
+        let p = &mut body.particles;
+        self.outflow_mass += reduce::sum(keep.len(), |i| if keep[i] { 0.0 } else { p.mass[i] });
+        self.outflow_count += keep.iter().filter(|&&k| !k).count() as u64;
+        retain(&mut p.position, &keep);
+        retain(&mut p.velocity, &keep);
+        retain(&mut p.acceleration, &keep);
+        retain(&mut p.mass, &keep);
+        retain(&mut p.volume, &keep);
+        let d = body.data_mut::<FluidData>().expect("fluid data");
+        retain(&mut d.density, &keep);
+        retain(&mut d.pressure, &keep);
+        retain(&mut d.density_rate, &keep);
+        retain(&mut d.id, &keep);
+    }
+
+    #[inline]
+    fn clamp(&self, p: f64) -> (f64, bool) {
+        match self.params.tension {
+            Tension::Cutoff { p_min } if p < p_min => (p_min, true),
+            _ => (p, false),
+        }
+    }
+}
+
+fn retain<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {
+    let mut k = 0;
+    v.retain(|_| {
+        k += 1;
+        keep[k - 1]
+    });
+}
+
+impl Stage for FluidStage {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn access(&self) -> Access {
+        let mut reads = vec![self.fluid];
+        reads.extend(&self.walls);
+        Access { reads, writes: vec![self.fluid] }
+    }
+    fn needs_neighbours(&self) -> bool {
+        true
+    }
+    fn neighbour_bodies(&self) -> Vec<BodyId> {
+        let mut b = vec![self.fluid];
+        b.extend(&self.walls);
+        b
+    }
+
+    fn init(&mut self, world: &mut World) -> Result<(), SimError> {
+        self.wall_volume = self.walls.iter().flat_map(|&w| world.bodies[w].particles.volume.iter().copied()).collect();
+        let n = self.wall_volume.len();
+        self.wall_p = vec![0.0; n];
+        self.wall_rho = vec![self.params.eos.rho0; n];
+        self.wall_v = vec![Vec3::zeros(); n];
+        let order = world.grid_bodies.clone();
+        if order.first() != Some(&self.fluid) || order[1..] != self.walls[..] {
+            return Err(SimError::Stage {
+                stage: self.name.clone(),
+                time: world.time,
+                body: None,
+                particle: None,
+                message: "the neighbour grid must index the fluid body first, then its walls".into(),
+            });
+        }
+        Ok(())
+    }
+
+    fn stable_dt(&self, world: &World) -> Option<StepLimit> {
+        let p = &world.bodies[self.fluid].particles;
+        if p.is_empty() {
+            return None;
+        }
+        let vmax = p.velocity.par_iter().map(|v| v.norm()).reduce(|| 0.0, f64::max);
+        let amax = p.acceleration.par_iter().map(|a| a.norm()).reduce(|| 0.0, f64::max);
+        let name = &world.bodies[self.fluid].name;
+        let acoustic = self.h / (self.params.eos.c0 + vmax);
+        let force = if amax > 0.0 { (self.h / amax).sqrt() } else { f64::INFINITY };
+        Some(if acoustic <= force {
+            StepLimit { dt: acoustic, reason: format!("acoustic, body {name}") }
+        } else {
+            StepLimit { dt: force, reason: format!("force, body {name}") }
+        })
+    }
+
+    fn after_drift(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
+        self.remove_outside(world);
+        let half = 0.5 * ctx.dt;
+        let d = world.bodies[self.fluid].data_mut::<FluidData>().expect("fluid data");
+        d.density.par_iter_mut().zip(d.density_rate.par_iter()).for_each(|(r, dr)| *r += dr * half);
+        Ok(())
+    }
+
+    fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
+        let w: &World = world;
+        let grid = w.grid.as_ref().expect("the fluid stage needs the neighbour grid");
+        let offsets = grid.body_offsets();
+        let nf = offsets[1];
+        let fl = &w.bodies[self.fluid].particles;
+        let data = self.data(w);
+        let eos = self.params.eos;
+        let (h, kernel, g) = (self.h, self.kernel, self.params.gravity);
+        let c0 = eos.c0;
+        let half = 0.5 * ctx.dt;
+
+        // predicted density and pressure of the fluid
+        let rho: Vec<f64> = data.density.par_iter().zip(data.density_rate.par_iter()).map(|(r, dr)| r + dr * half).collect();
+        let pc: Vec<(f64, bool)> = rho.par_iter().map(|&r| self.clamp(eos.pressure(r))).collect();
+        let clamps = pc.iter().filter(|(_, c)| *c).count() as u64;
+        let pressure: Vec<f64> = pc.into_iter().map(|(p, _)| p).collect();
+
+        // walls: extrapolated pressure, density and velocity
+        let no_slip = self.params.no_slip;
+        let wall_state: Vec<(f64, f64, Vec3, bool)> = (0..self.wall_volume.len())
+            .into_par_iter()
+            .with_min_len(256)
+            .map(|k| {
+                let (mut wsum, mut psum, mut hyd, mut vsum) = (0.0, 0.0, 0.0, Vec3::zeros());
+                grid.for_each_neighbor(nf + k, |j, d, r| {
+                    if j < nf {
+                        let wk = kernel.w(r, h);
+                        wsum += wk;
+                        psum += pressure[j] * wk;
+                        hyd += rho[j] * g.dot(&(-d)) * wk;
+                        vsum += fl.velocity[j] * wk;
+                    }
+                });
+                if wsum <= 0.0 {
+                    return (eos.background, eos.rho0, Vec3::zeros(), false);
+                }
+                let (p, clamped) = self.clamp((psum + hyd) / wsum);
+                let v = if no_slip { -vsum / wsum } else { Vec3::zeros() };
+                (p, eos.density(p), v, clamped)
+            })
+            .collect();
+        let wall_clamps = wall_state.iter().filter(|s| s.3).count() as u64;
+        let (alpha, beta) = (self.params.alpha, self.params.beta);
+        let delta = self.params.delta.map(|d| 2.0 * d * h * c0);
+        let eps = 0.01 * h * h;
+
+        // fluid particles
+        let out: Vec<(Vec3, f64, f64)> = (0..nf)
+            .into_par_iter()
+            .with_min_len(256)
+            .map(|i| {
+                let (vi, ri, pi) = (fl.velocity[i], rho[i], pressure[i]);
+                let pri = pi / (ri * ri);
+                let (mut acc, mut visc_acc, mut drho) = (Vec3::zeros(), Vec3::zeros(), 0.0);
+                grid.for_each_neighbor(i, |j, d, r| {
+                    let gw = kernel.grad_with_r(-d, r, h);
+                    let (vj, rj, pj, mj) = if j < nf {
+                        (fl.velocity[j], rho[j], pressure[j], fl.mass[j])
+                    } else {
+                        let k = j - nf;
+                        let (pw, rw, vw, _) = wall_state[k];
+                        (vw, rw, pw, rw * self.wall_volume[k])
+                    };
+                    let vij = vi - vj;
+                    // continuity: walls move with their own (zero) velocity
+                    let vrel = if j < nf { vij } else { vi };
+                    drho += mj * vrel.dot(&gw);
+                    if j < nf {
+                        if let Some(dc) = delta {
+                            let psi = (rj - ri) - eos.rho0 * g.dot(&d) / (c0 * c0);
+                            drho += dc * psi * d.dot(&gw) / (r * r) * mj / rj;
+                        }
+                    }
+                    let vr = -vij.dot(&d);
+                    let pi_ij = if vr < 0.0 {
+                        let mu = h * vr / (r * r + eps);
+                        (-alpha * c0 * mu + beta * mu * mu) / (0.5 * (ri + rj))
+                    } else {
+                        0.0
+                    };
+                    acc -= gw * (mj * (pri + pj / (rj * rj) + pi_ij));
+                    visc_acc -= gw * (mj * pi_ij);
+                });
+                let power = fl.mass[i] * visc_acc.dot(&vi);
+                (acc, drho, power)
+            })
+            .collect();
+
+        let power = reduce::sum(out.len(), |i| out[i].2);
+        self.dissipated -= power * ctx.dt;
+        self.tension_clamps += clamps + wall_clamps;
+        for (k, s) in wall_state.iter().enumerate() {
+            self.wall_p[k] = s.0;
+            self.wall_rho[k] = s.1;
+            self.wall_v[k] = s.2;
+        }
+        let body = &mut world.bodies[self.fluid];
+        body.particles.acceleration.par_iter_mut().zip(out.par_iter()).for_each(|(a, o)| *a += o.0);
+        let d = body.data_mut::<FluidData>().expect("fluid data");
+        d.density_rate.par_iter_mut().zip(out.par_iter()).for_each(|(dr, o)| *dr = o.1);
+        d.pressure = pressure;
+        Ok(())
+    }
+
+    fn after_kick(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
+        let half = 0.5 * ctx.dt;
+        let name = world.bodies[self.fluid].name.clone();
+        let d = world.bodies[self.fluid].data_mut::<FluidData>().expect("fluid data");
+        d.density.par_iter_mut().zip(d.density_rate.par_iter()).for_each(|(r, dr)| *r += dr * half);
+        if let Some(i) = d.density.par_iter().position_first(|r| !(r.is_finite() && *r > 0.0)) {
+            return Err(SimError::NonFinite { time: ctx.time, body: name, particle: i, field: "density".into() });
+        }
+        Ok(())
+    }
+
+    fn monitors(&self, world: &World) -> Vec<(String, f64)> {
+        let name = &world.bodies[self.fluid].name;
+        vec![
+            (format!("{name}.outflow_mass"), self.outflow_mass),
+            (format!("{name}.outflow_count"), self.outflow_count as f64),
+            (format!("{name}.tension_clamps"), self.tension_clamps as f64),
+            (format!("{name}.max_pressure"), self.data(world).pressure.iter().copied().fold(f64::NAN, f64::max)),
+        ]
+    }
+
+    fn energy(&self, world: &World) -> EnergyShare {
+        let p = &world.bodies[self.fluid].particles;
+        let d = self.data(world);
+        let internal = reduce::sum(p.len(), |i| p.mass[i] * self.params.eos.energy_per_mass(d.density[i]));
+        EnergyShare { internal, dissipated: self.dissipated, ..Default::default() }
+    }
+}

@@ -1,0 +1,230 @@
+"""Reading result files (HDF5, layout in docs/output.md) with h5py: frames, series and run metadata."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from types import TracebackType
+from typing import TYPE_CHECKING, Any
+
+import h5py
+import numpy as np
+import numpy.typing as npt
+
+if TYPE_CHECKING:
+    import pandas
+
+__all__ = ["Result", "open"]
+
+Frame = dict[str, dict[str, npt.NDArray[Any]]]
+
+
+def open(path: str | os.PathLike[str]) -> Result:  # noqa: A001 - the package's reader, like h5py.File
+    """Opens a result file written by ``fissure run`` or :meth:`fissure.Scene.run_to_file`.
+
+    The file stays open until :meth:`Result.close` (or the end of a ``with`` block). A file still being
+    written (its writer holds the HDF5 lock) is opened without locking and shows the writer's last flush.
+    """
+    return Result(path)
+
+
+def _attr(value: Any) -> Any:
+    """h5py attribute values as plain Python values."""
+    if isinstance(value, bytes):
+        return value.decode("utf-8", "replace")
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return [_attr(v) for v in value.tolist()]
+    return value
+
+
+class Result:
+    """A fissure result file: frames (particle snapshots), series (time tables) and run metadata."""
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = os.fspath(path)
+        try:
+            self._file = h5py.File(self.path, "r")
+        except OSError as first:
+            if not os.path.exists(self.path):
+                raise FileNotFoundError(f"no such result file: {self.path}") from first
+            try:  # a running writer holds the file lock: read its last flush
+                self._file = h5py.File(self.path, "r", locking=False)
+            except OSError:
+                raise first from None
+        if "fissure_version" not in self._file.attrs:
+            self._file.close()
+            raise ValueError(f"{self.path} is not a fissure result file (no `fissure_version` attribute)")
+        frames = self._file.get("frames")
+        names = list(frames.keys()) if frames is not None else []
+        self._frames: list[str] = sorted(names, key=int)
+        self._times = np.array([float(self._group(k).attrs["time"]) for k in self._frames], dtype=np.float64)
+        self._steps = np.array([int(self._group(k).attrs["step"]) for k in self._frames], dtype=np.int64)
+
+    def _group(self, name: str) -> h5py.Group:
+        group = self._file["frames"][name]
+        assert isinstance(group, h5py.Group)
+        return group
+
+    # -- life cycle ---------------------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Closes the file (arrays already read stay valid)."""
+        self._file.close()
+
+    def __enter__(self) -> Result:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return (
+            f"<fissure.Result {self.path}: {self.status}, {len(self._frames)} frames, "
+            f"series {', '.join(self.series_names)}>"
+        )
+
+    # -- metadata -----------------------------------------------------------------------------------------
+
+    @property
+    def attrs(self) -> dict[str, Any]:
+        """Every root attribute (run metadata), as plain Python values."""
+        return {k: _attr(v) for k, v in self._file.attrs.items()}
+
+    @property
+    def status(self) -> str:
+        """``"complete"``, ``"failed"``, or ``"running"`` (still running, or killed before it finished)."""
+        return str(_attr(self._file.attrs.get("status", "unknown")))
+
+    @property
+    def complete(self) -> bool:
+        """True only for a run that finished: test this before trusting the file."""
+        return bool(_attr(self._file.attrs.get("complete", 0)) == 1)
+
+    @property
+    def error(self) -> str | None:
+        """The failure message of a failed run."""
+        e = self._file.attrs.get("error")
+        return None if e is None else str(_attr(e))
+
+    @property
+    def scenario(self) -> str:
+        """The scenario's TOML text."""
+        return str(_attr(self._file.attrs.get("scenario", "")))
+
+    @property
+    def dimension(self) -> int:
+        return int(_attr(self._file.attrs.get("dimension", 3)))
+
+    # -- frames -------------------------------------------------------------------------------------------
+
+    @property
+    def times(self) -> npt.NDArray[np.float64]:
+        """Frame times, s, in frame order."""
+        return self._times.copy()
+
+    @property
+    def steps(self) -> npt.NDArray[np.int64]:
+        """Solver step of each frame."""
+        return self._steps.copy()
+
+    def __len__(self) -> int:
+        """The number of frames."""
+        return len(self._frames)
+
+    @property
+    def bodies(self) -> list[str]:
+        """Body names, in the order they appear in the frames."""
+        seen: dict[str, None] = {}
+        for k in self._frames:
+            for b in self._group(k):
+                seen.setdefault(b, None)
+        return list(seen)
+
+    def fields(self, body: str, frame: int = -1) -> list[str]:
+        """The field names of ``body`` in a frame (default: the last)."""
+        return list(self._body_group(body, frame).keys())
+
+    def _index(self, i: int) -> int:
+        n = len(self._frames)
+        if not -n <= i < n:
+            raise IndexError(f"frame {i} out of range: the file has {n} frames")
+        return i % n
+
+    def _body_group(self, body: str, frame: int) -> h5py.Group:
+        g = self._group(self._frames[self._index(frame)])
+        if body not in g:
+            raise KeyError(f"no body `{body}` in frame {self._index(frame)}; bodies: {', '.join(g.keys())}")
+        bg = g[body]
+        assert isinstance(bg, h5py.Group)
+        return bg
+
+    def frame(self, i: int) -> Frame:
+        """Frame ``i`` (negative counts from the end): body → field → array ((n, 3) or (n,))."""
+        g = self._group(self._frames[self._index(i)])
+        return {b: {f: np.asarray(ds[()]) for f, ds in g[b].items()} for b in g}
+
+    def field(self, body: str, name: str, frame: int = -1) -> npt.NDArray[Any]:
+        """One field of one body in frame ``frame`` (default: the last)."""
+        g = self._body_group(body, frame)
+        if name not in g:
+            raise KeyError(f"body `{body}` has no field `{name}`; fields: {', '.join(g.keys())}")
+        return np.asarray(g[name][()])
+
+    def frame_time(self, i: int) -> float:
+        return float(self._times[self._index(i)])
+
+    def iter_frames(self) -> Iterator[tuple[float, Frame]]:
+        """(time, frame) for every frame, in order."""
+        for i in range(len(self._frames)):
+            yield float(self._times[i]), self.frame(i)
+
+    # -- series -------------------------------------------------------------------------------------------
+
+    @property
+    def series_names(self) -> list[str]:
+        """The names of every series (``energy``, ``mass``, ``timestep`` and each probe)."""
+        s = self._file.get("series")
+        return list(s.keys()) if s is not None else []
+
+    def _dataset(self, name: str) -> h5py.Dataset:
+        s = self._file.get("series")
+        if s is None or name not in s:
+            raise KeyError(f"no series `{name}`; series: {', '.join(self.series_names) or 'none'}")
+        ds = s[name]
+        assert isinstance(ds, h5py.Dataset)
+        return ds
+
+    def series_columns(self, name: str) -> list[str]:
+        """Column names of a series; the first is ``time``."""
+        return [str(_attr(c)) for c in self._dataset(name).attrs["columns"]]
+
+    def series(self, name: str) -> dict[str, npt.NDArray[np.float64]]:
+        """A series as columns: column name → 1-D float64 array (``time`` first)."""
+        ds = self._dataset(name)
+        table = np.asarray(ds[()], dtype=np.float64).reshape(-1, ds.shape[1])
+        return {c: table[:, k].copy() for k, c in enumerate(self.series_columns(name))}
+
+    def series_table(self, name: str) -> npt.NDArray[np.float64]:
+        """A series as its (rows, columns) float64 table; see :meth:`series_columns` for the names."""
+        ds = self._dataset(name)
+        return np.asarray(ds[()], dtype=np.float64).reshape(-1, ds.shape[1])
+
+    def to_pandas(self, name: str | None = None) -> pandas.DataFrame | dict[str, pandas.DataFrame]:
+        """A series as a pandas DataFrame (one column per series column), or every series (name → DataFrame)
+        when ``name`` is None. Needs pandas, which fissure does not install."""
+        try:
+            import pandas as pd
+        except ImportError as e:
+            raise ImportError(
+                "Result.to_pandas needs pandas, which fissure does not install: pip install pandas"
+            ) from e
+        if name is not None:
+            return pd.DataFrame(self.series(name))
+        return {n: pd.DataFrame(self.series(n)) for n in self.series_names}
