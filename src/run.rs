@@ -45,6 +45,8 @@ pub struct RunSummary {
     /// The drift relative to the largest energy seen in the run.
     pub balance_error_rel: f64,
     pub output: PathBuf,
+    /// The stages' diagnostics at the end (outflow, tension clamps…).
+    pub monitors: Vec<(String, f64)>,
 }
 
 impl RunSummary {
@@ -72,6 +74,10 @@ impl std::fmt::Display for RunSummary {
             e.kinetic, e.internal, e.dissipated, e.external_work
         )?;
         writeln!(f, "  energy balance error {:.3e} J ({:.3e} relative)", self.balance_error, self.balance_error_rel)?;
+        if !self.monitors.is_empty() {
+            let m: Vec<String> = self.monitors.iter().map(|(n, v)| format!("{n} {v:.6e}")).collect();
+            writeln!(f, "  monitors: {}", m.join(", "))?;
+        }
         write!(f, "  output {} ({} frames)", self.output.display(), self.frames)
     }
 }
@@ -185,6 +191,7 @@ fn run_in_pool(scene: &mut Scene, opts: &RunOptions, threads: usize) -> Result<R
         balance_error: tracker.error(&energies),
         balance_error_rel: tracker.relative(&energies),
         output: opts.output.clone(),
+        monitors: scene.monitors(),
     };
     out.set_attr_f64("wall_time_s", summary.wall.as_secs_f64())?;
     out.set_attr_f64("steps", summary.steps as f64)?;

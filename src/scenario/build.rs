@@ -6,7 +6,7 @@ use super::schema::*;
 use super::shapes::{Shape, SHAPE_TYPES};
 use crate::probe::{Probe, ProbeKind, Reduction};
 use crate::scene::Scene;
-use sph_core::ballistic::{FixedComponents, Gravity, Load, LoadKind, Plane, Ramp, Selection};
+use sph_core::ballistic::{Damping, FixedComponents, Gravity, Load, LoadKind, Plane, Ramp, Selection};
 use sph_core::kernel::{Kernel, KernelKind};
 use sph_core::particles::ParticleSet;
 use sph_core::schedule::{Schedule, TimeStepPolicy};
@@ -14,7 +14,7 @@ use sph_core::stage::Stage;
 use sph_core::world::{Body, BodyKind, World};
 use sph_core::Vec3;
 use sph_fsi::eos::{Eos, EosKind, Tension};
-use sph_fsi::fluid::{FluidData, FluidParams, FluidStage};
+use sph_fsi::fluid::{FluidData, FluidParams, FluidStage, WallData};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 use toml::Spanned;
@@ -548,6 +548,7 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
             continue;
         }
         total += positions.len();
+        let normals = (kind == BodyKind::Wall).then(|| super::shapes::wall_normals(&shape, &positions, dim));
         let mut particles = ParticleSet::new(positions, volume, density);
         particles.velocity.iter_mut().for_each(|v| *v = velocity);
         for init in &bs.initial {
@@ -563,6 +564,9 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
         let mut body = Body::new(name, kind, particles, spacing);
         body.smoothing_length = settings.smoothing_ratio * spacing;
         body.fixed = bs.fixed || kind == BodyKind::Wall;
+        if let Some(normal) = normals {
+            body.data = Some(Box::new(WallData { normal }));
+        }
         let id = world.bodies.len();
         let fluid_keys = [
             ("walls", bs.walls.as_ref().map(|v| v.span())),
@@ -698,6 +702,18 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
         }
         let name = ps.name.as_ref().map(|n| n.get_ref().clone()).unwrap_or_else(|| format!("plane[{k}]"));
         stages.push(Box::new(Plane::new(name, point, normal, e, bodies)));
+    }
+    for d in &spec.damping {
+        let ds = d.get_ref();
+        let body = body_ref(&mut c, &world, &ds.body);
+        let coef = c.positive(&ds.coefficient, "coefficient");
+        let until = match &ds.until {
+            None => Some(None),
+            Some(u) => c.positive(u, "until").map(Some),
+        };
+        if let (Some(body), Some(coef), Some(until)) = (body, coef, until) {
+            stages.push(Box::new(Damping::new(body, coef, until)));
+        }
     }
     for (id, params, bs) in fluids {
         let walls: Vec<usize> = match &bs.walls {
@@ -925,13 +941,13 @@ fn fluid_params(c: &mut Checker, m: &MaterialSpec, bs: &BodySpec, settings: &Set
         }
     };
     let tension = match m.tension.as_ref().map(|t| c.one_of(t, &["allow", "cutoff"], "tension policy")) {
-        None | Some(Some("allow")) => {
+        Some(Some("allow")) => {
             if let Some(p) = &m.tension_pressure {
                 c.err("`tension_pressure` needs `tension = \"cutoff\"`", span(p));
             }
             Some(Tension::Allow)
         }
-        Some(Some(_)) => match &m.tension_pressure {
+        None | Some(Some(_)) => match &m.tension_pressure {
             None => Some(Tension::Cutoff { p_min: 0.0 }),
             Some(p) if p.get_ref().is_finite() => Some(Tension::Cutoff { p_min: *p.get_ref() }),
             Some(p) => {

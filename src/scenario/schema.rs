@@ -22,6 +22,16 @@ pub struct ScenarioSpec {
     pub load: Vec<Spanned<LoadSpec>>,
     #[serde(default)]
     pub probe: Vec<Spanned<ProbeSpec>>,
+    #[serde(default)]
+    pub damping: Vec<Spanned<DampingSpec>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DampingSpec {
+    pub body: Spanned<String>,
+    pub coefficient: Spanned<f64>,
+    pub until: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -163,6 +163,29 @@ fn container(min: &Vec3, max: &Vec3, layers: usize, open: &[[bool; 2]; 3], dx: f
     pts
 }
 
+/// Unit normals of wall particles pointing into the interior of a container (from each particle towards the
+/// nearest interior point); zero for any other shape.
+pub fn wall_normals(shape: &Shape, points: &[Vec3], dim: usize) -> Vec<Vec3> {
+    match shape {
+        Shape::Container { min, max, .. } => points
+            .iter()
+            .map(|p| {
+                let mut q = *p;
+                for a in 0..dim {
+                    q[a] = q[a].clamp(min[a], max[a]);
+                }
+                let d = q - p;
+                if d.norm() > 0.0 {
+                    d.normalize()
+                } else {
+                    Vec3::zeros()
+                }
+            })
+            .collect(),
+        _ => vec![Vec3::zeros(); points.len()],
+    }
+}
+
 /// Reads a point file: one point per line, `dim` numbers separated by commas or blanks; blank lines and
 /// lines starting with `#` are skipped; a header line of names is allowed first.
 pub fn read_points(path: &Path, dim: usize) -> Result<Vec<Vec3>, String> {

@@ -228,6 +228,56 @@ impl Stage for Plane {
     }
 }
 
+/// Mass-proportional damping a = −c v on a body, optionally only until a given time: settles a scene to
+/// equilibrium (dynamic relaxation) before the part of the run that is measured. The power it removes,
+/// Σ m c |v|², is counted as dissipated.
+#[derive(Debug)]
+pub struct Damping {
+    pub body: BodyId,
+    /// c, in 1/s.
+    pub coefficient: f64,
+    /// Damping stops after this time (None: for the whole run).
+    pub until: Option<f64>,
+    dissipated: f64,
+}
+
+impl Damping {
+    pub fn new(body: BodyId, coefficient: f64, until: Option<f64>) -> Self {
+        Self { body, coefficient, until, dissipated: 0.0 }
+    }
+    fn active(&self, t: f64) -> bool {
+        self.until.is_none_or(|u| t <= u)
+    }
+}
+
+impl Stage for Damping {
+    fn name(&self) -> &str {
+        "damping"
+    }
+    fn access(&self) -> Access {
+        Access { reads: vec![self.body], writes: vec![self.body] }
+    }
+    fn after_drift(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
+        if self.active(ctx.time - 0.5 * ctx.dt) {
+            let p = &world.bodies[self.body].particles;
+            let c = self.coefficient;
+            self.dissipated += ctx.dt * reduce::sum(p.len(), |i| p.mass[i] * c * p.velocity[i].norm_squared());
+        }
+        Ok(())
+    }
+    fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
+        if self.active(ctx.time) {
+            let c = self.coefficient;
+            let p = &mut world.bodies[self.body].particles;
+            p.acceleration.par_iter_mut().zip(p.velocity.par_iter()).for_each(|(a, v)| *a -= v * c);
+        }
+        Ok(())
+    }
+    fn energy(&self, _world: &World) -> EnergyShare {
+        EnergyShare { dissipated: self.dissipated, ..Default::default() }
+    }
+}
+
 /// Holds chosen velocity components of selected particles at prescribed values (fixed supports, imposed
 /// motion). Must come after every force stage: it zeroes those acceleration components.
 #[derive(Debug)]

@@ -1,16 +1,19 @@
 //! The weakly compressible fluid stage.
 //!
 //! Per step (inside the kick–drift–kick of [`sph_core::schedule`]):
-//! - after the drift: particles outside the open domain box are removed (mass and count recorded), and the
-//!   density takes its first half step ρ ← ρ + ½Δt Dρ;
-//! - forces: a predicted density ρ* = ρ + ½Δt Dρ gives the pressures; wall particles get a pressure,
-//!   density and (no-slip) velocity extrapolated from the fluid (Adami et al. 2012); then each fluid particle
-//!   sums over its neighbours
-//!   Dρ_i = Σ_j m_j v_ij·∇_iW_ij + δ h c₀ Σ_j 2 ψ_ij (x_j − x_i)·∇_iW_ij / r_ij² · V_j,
-//!   ψ_ij = (ρ_j − ρ_i) − ρ₀ g·(x_j − x_i)/c₀² (fluid pairs only; the hydrostatic part is not diffused),
-//!   a_i = −Σ_j m_j (p_i/ρ_i² + p_j/ρ_j² + Π_ij) ∇_iW_ij, with Monaghan's
-//!   Π_ij = (−α c₀ μ_ij + β μ_ij²)/ρ̄_ij, μ_ij = h v_ij·x_ij/(r_ij² + 0.01h²) when v_ij·x_ij < 0;
-//! - after the kick: the density's second half step with the new rate.
+//! - after the drift: particles outside the open domain box are removed (mass and count recorded);
+//! - forces, at x_{n+1} with the half-step velocities v_{n+½} the positions drifted with:
+//!   1. continuity, ρ_{n+1} = ρ_n + Δt Dρ with
+//!      Dρ_i = Σ_j m_j v_ij·∇_iW_ij + δ h c₀ Σ_j 2 ψ_ij (x_j − x_i)·∇_iW_ij / r_ij² · V_j,
+//!      ψ_ij = (ρ_j − ρ_i) − ρ₀ g·(x_j − x_i)/c₀² (fluid pairs only; the hydrostatic part is not diffused).
+//!      Density thus moves with the positions (a symplectic-Euler pairing with the velocity kicks); the
+//!      alternative of kicking density like velocity with an extrapolated predictor was measured to be
+//!      unstable above Courant 0.25 and to slow acoustic fronts by 4–5 %;
+//!   2. pressures from the equation of state; wall particles get a pressure, density and (no-slip) velocity
+//!      extrapolated from the fluid (Adami et al. 2012);
+//!   3. momentum a_i = −Σ_j m_j (p_i/ρ_i² + p_j/ρ_j² + Π_ij) ∇_iW_ij, with Monaghan's
+//!   Π_ij = (−α c₀ μ_ij + β μ_ij²)/ρ̄_ij, μ_ij = h v_ij·x_ij/(r_ij² + 0.01h²) when v_ij·x_ij < 0 (between
+//!   fluid particles, and with no-slip walls only);
 //!
 //! Every loop writes only its own particle's entry; neighbours come from the scene's grid in a fixed
 //! order, so results do not depend on the thread count.
@@ -60,6 +63,24 @@ impl BodyData for FluidData {
     }
 }
 
+/// A wall body's own field: the unit normal pointing into the fluid side (zero where unknown).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct WallData {
+    pub normal: Vec<Vec3>,
+}
+
+impl BodyData for WallData {
+    fn fields(&self) -> Vec<(&'static str, FieldRef<'_>)> {
+        vec![("normal", FieldRef::Vector(&self.normal))]
+    }
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+    fn as_any_mut(&mut self) -> &mut dyn Any {
+        self
+    }
+}
+
 /// Physical and numerical parameters of one fluid body.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FluidParams {
@@ -86,6 +107,9 @@ pub struct FluidStage {
     kernel: Kernel,
     h: f64,
     wall_volume: Vec<f64>,
+    wall_normal: Vec<Vec3>,
+    /// Velocity the walls show the fluid's continuity equation: the fluid's, with the normal part mirrored.
+    wall_vc: Vec<Vec3>,
     wall_p: Vec<f64>,
     wall_rho: Vec<f64>,
     wall_v: Vec<Vec3>,
@@ -105,6 +129,8 @@ impl FluidStage {
             kernel,
             h,
             wall_volume: Vec::new(),
+            wall_normal: Vec::new(),
+            wall_vc: Vec::new(),
             wall_p: Vec::new(),
             wall_rho: Vec::new(),
             wall_v: Vec::new(),
@@ -194,6 +220,15 @@ impl Stage for FluidStage {
     fn init(&mut self, world: &mut World) -> Result<(), SimError> {
         self.wall_volume = self.walls.iter().flat_map(|&w| world.bodies[w].particles.volume.iter().copied()).collect();
         let n = self.wall_volume.len();
+        self.wall_normal = Vec::with_capacity(n);
+        for &w in &self.walls {
+            let b = &world.bodies[w];
+            match b.data::<WallData>() {
+                Some(d) => self.wall_normal.extend(&d.normal),
+                None => self.wall_normal.extend(std::iter::repeat_n(Vec3::zeros(), b.particles.len())),
+            }
+        }
+        self.wall_vc = vec![Vec3::zeros(); n];
         self.wall_p = vec![0.0; n];
         self.wall_rho = vec![self.params.eos.rho0; n];
         self.wall_v = vec![Vec3::zeros(); n];
@@ -227,35 +262,60 @@ impl Stage for FluidStage {
         })
     }
 
-    fn after_drift(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
+    fn after_drift(&mut self, world: &mut World, _ctx: &StepCtx) -> Result<(), SimError> {
         self.remove_outside(world);
-        let half = 0.5 * ctx.dt;
-        let d = world.bodies[self.fluid].data_mut::<FluidData>().expect("fluid data");
-        d.density.par_iter_mut().zip(d.density_rate.par_iter()).for_each(|(r, dr)| *r += dr * half);
         Ok(())
     }
 
     fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
         let w: &World = world;
         let grid = w.grid.as_ref().expect("the fluid stage needs the neighbour grid");
-        let offsets = grid.body_offsets();
-        let nf = offsets[1];
+        let nf = grid.body_offsets()[1];
         let fl = &w.bodies[self.fluid].particles;
         let data = self.data(w);
         let eos = self.params.eos;
         let (h, kernel, g) = (self.h, self.kernel, self.params.gravity);
         let c0 = eos.c0;
-        let half = 0.5 * ctx.dt;
+        let delta = self.params.delta.map(|d| 2.0 * d * h * c0);
+        let wall_volume = &self.wall_volume;
+        let wall_rho = &self.wall_rho;
+        let wall_vc = &self.wall_vc;
 
-        // predicted density and pressure of the fluid
-        let rho: Vec<f64> = data.density.par_iter().zip(data.density_rate.par_iter()).map(|(r, dr)| r + dr * half).collect();
+        // 1. continuity with the velocities the positions just drifted with: ρ_{n+1} = ρ_n + Δt Dρ
+        let rate: Vec<f64> = (0..nf)
+            .into_par_iter()
+            .with_min_len(256)
+            .map(|i| {
+                let (vi, ri) = (fl.velocity[i], data.density[i]);
+                let mut drho = 0.0;
+                grid.for_each_neighbor(i, |j, d, r| {
+                    let gw = kernel.grad_with_r(-d, r, h);
+                    if j < nf {
+                        drho += fl.mass[j] * (vi - fl.velocity[j]).dot(&gw);
+                        if let Some(dc) = delta {
+                            let rj = data.density[j];
+                            let psi = (rj - ri) - eos.rho0 * g.dot(&d) / (c0 * c0);
+                            drho += dc * psi * d.dot(&gw) / (r * r) * fl.mass[j] / rj;
+                        }
+                    } else {
+                        // walls show the fluid's velocity with its normal part mirrored: impermeable, and
+                        // consistent for the tangential divergence near the wall
+                        let k = j - nf;
+                        drho += wall_rho[k] * wall_volume[k] * (vi - wall_vc[k]).dot(&gw);
+                    }
+                });
+                drho
+            })
+            .collect();
+        let rho: Vec<f64> = data.density.par_iter().zip(rate.par_iter()).map(|(r, dr)| r + dr * ctx.dt).collect();
         let pc: Vec<(f64, bool)> = rho.par_iter().map(|&r| self.clamp(eos.pressure(r))).collect();
         let clamps = pc.iter().filter(|(_, c)| *c).count() as u64;
         let pressure: Vec<f64> = pc.into_iter().map(|(p, _)| p).collect();
 
-        // walls: extrapolated pressure, density and velocity
+        // 2. walls: pressure, density and velocity extrapolated from the fluid
         let no_slip = self.params.no_slip;
-        let wall_state: Vec<(f64, f64, Vec3, bool)> = (0..self.wall_volume.len())
+        let wall_normal = &self.wall_normal;
+        let wall_state: Vec<(f64, f64, Vec3, bool, Vec3)> = (0..wall_volume.len())
             .into_par_iter()
             .with_min_len(256)
             .map(|k| {
@@ -270,47 +330,40 @@ impl Stage for FluidStage {
                     }
                 });
                 if wsum <= 0.0 {
-                    return (eos.background, eos.rho0, Vec3::zeros(), false);
+                    return (eos.background, eos.rho0, Vec3::zeros(), false, Vec3::zeros());
                 }
                 let (p, clamped) = self.clamp((psum + hyd) / wsum);
-                let v = if no_slip { -vsum / wsum } else { Vec3::zeros() };
-                (p, eos.density(p), v, clamped)
+                let vf = vsum / wsum;
+                let v = if no_slip { -vf } else { Vec3::zeros() };
+                let n = wall_normal[k];
+                let vc = if n.norm_squared() > 0.0 { vf - n * (2.0 * vf.dot(&n)) } else { Vec3::zeros() };
+                (p, eos.density(p), v, clamped, vc)
             })
             .collect();
         let wall_clamps = wall_state.iter().filter(|s| s.3).count() as u64;
         let (alpha, beta) = (self.params.alpha, self.params.beta);
-        let delta = self.params.delta.map(|d| 2.0 * d * h * c0);
         let eps = 0.01 * h * h;
 
-        // fluid particles
-        let out: Vec<(Vec3, f64, f64)> = (0..nf)
+        // 3. momentum
+        let out: Vec<(Vec3, f64)> = (0..nf)
             .into_par_iter()
             .with_min_len(256)
             .map(|i| {
                 let (vi, ri, pi) = (fl.velocity[i], rho[i], pressure[i]);
                 let pri = pi / (ri * ri);
-                let (mut acc, mut visc_acc, mut drho) = (Vec3::zeros(), Vec3::zeros(), 0.0);
+                let (mut acc, mut visc_acc) = (Vec3::zeros(), Vec3::zeros());
                 grid.for_each_neighbor(i, |j, d, r| {
                     let gw = kernel.grad_with_r(-d, r, h);
                     let (vj, rj, pj, mj) = if j < nf {
                         (fl.velocity[j], rho[j], pressure[j], fl.mass[j])
                     } else {
                         let k = j - nf;
-                        let (pw, rw, vw, _) = wall_state[k];
-                        (vw, rw, pw, rw * self.wall_volume[k])
+                        let (pw, rw, vw, _, _) = wall_state[k];
+                        (vw, rw, pw, rw * wall_volume[k])
                     };
-                    let vij = vi - vj;
-                    // continuity: walls move with their own (zero) velocity
-                    let vrel = if j < nf { vij } else { vi };
-                    drho += mj * vrel.dot(&gw);
-                    if j < nf {
-                        if let Some(dc) = delta {
-                            let psi = (rj - ri) - eos.rho0 * g.dot(&d) / (c0 * c0);
-                            drho += dc * psi * d.dot(&gw) / (r * r) * mj / rj;
-                        }
-                    }
-                    let vr = -vij.dot(&d);
-                    let pi_ij = if vr < 0.0 {
+                    let vr = -(vi - vj).dot(&d);
+                    // free-slip walls exert no viscous force (Adami et al. 2012)
+                    let pi_ij = if vr < 0.0 && (j < nf || no_slip) {
                         let mu = h * vr / (r * r + eps);
                         (-alpha * c0 * mu + beta * mu * mu) / (0.5 * (ri + rj))
                     } else {
@@ -319,35 +372,29 @@ impl Stage for FluidStage {
                     acc -= gw * (mj * (pri + pj / (rj * rj) + pi_ij));
                     visc_acc -= gw * (mj * pi_ij);
                 });
-                let power = fl.mass[i] * visc_acc.dot(&vi);
-                (acc, drho, power)
+                (acc, fl.mass[i] * visc_acc.dot(&vi))
             })
             .collect();
 
-        let power = reduce::sum(out.len(), |i| out[i].2);
+        let power = reduce::sum(out.len(), |i| out[i].1);
         self.dissipated -= power * ctx.dt;
         self.tension_clamps += clamps + wall_clamps;
         for (k, s) in wall_state.iter().enumerate() {
             self.wall_p[k] = s.0;
             self.wall_rho[k] = s.1;
             self.wall_v[k] = s.2;
+            self.wall_vc[k] = s.4;
+        }
+        let name = world.bodies[self.fluid].name.clone();
+        if let Some(i) = rho.par_iter().position_first(|r| !(r.is_finite() && *r > 0.0)) {
+            return Err(SimError::NonFinite { time: ctx.time, body: name, particle: i, field: "density".into() });
         }
         let body = &mut world.bodies[self.fluid];
         body.particles.acceleration.par_iter_mut().zip(out.par_iter()).for_each(|(a, o)| *a += o.0);
         let d = body.data_mut::<FluidData>().expect("fluid data");
-        d.density_rate.par_iter_mut().zip(out.par_iter()).for_each(|(dr, o)| *dr = o.1);
+        d.density = rho;
+        d.density_rate = rate;
         d.pressure = pressure;
-        Ok(())
-    }
-
-    fn after_kick(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
-        let half = 0.5 * ctx.dt;
-        let name = world.bodies[self.fluid].name.clone();
-        let d = world.bodies[self.fluid].data_mut::<FluidData>().expect("fluid data");
-        d.density.par_iter_mut().zip(d.density_rate.par_iter()).for_each(|(r, dr)| *r += dr * half);
-        if let Some(i) = d.density.par_iter().position_first(|r| !(r.is_finite() && *r > 0.0)) {
-            return Err(SimError::NonFinite { time: ctx.time, body: name, particle: i, field: "density".into() });
-        }
         Ok(())
     }
 

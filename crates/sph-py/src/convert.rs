@@ -11,35 +11,20 @@ pub struct ConvertError {
 }
 
 fn fail(key: &str, message: impl Into<String>) -> ConvertError {
-    ConvertError {
-        key: key.to_string(),
-        message: message.into(),
-    }
+    ConvertError { key: key.to_string(), message: message.into() }
 }
 
 /// The TOML document for a scenario given as a mapping of tables.
 pub fn dict_to_toml(obj: &Bound<'_, PyAny>) -> Result<String, ConvertError> {
     let table = match value(obj, "")? {
         Some(toml::Value::Table(t)) => t,
-        _ => {
-            return Err(fail(
-                "",
-                format!(
-                    "a scenario must be a dict of tables, got {}",
-                    type_name(obj)
-                ),
-            ))
-        }
+        _ => return Err(fail("", format!("a scenario must be a dict of tables, got {}", type_name(obj)))),
     };
-    toml::to_string(&toml::Value::Table(table))
-        .map_err(|e| fail("", format!("cannot write the scenario as TOML: {e}")))
+    toml::to_string(&toml::Value::Table(table)).map_err(|e| fail("", format!("cannot write the scenario as TOML: {e}")))
 }
 
 fn type_name(obj: &Bound<'_, PyAny>) -> String {
-    obj.get_type()
-        .name()
-        .map(|n| n.to_string())
-        .unwrap_or_else(|_| "an unknown type".into())
+    obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "an unknown type".into())
 }
 
 fn join(parent: &str, key: &str) -> String {
@@ -66,15 +51,11 @@ fn value(obj: &Bound<'_, PyAny>, key: &str) -> Result<Option<toml::Value>, Conve
         };
     }
     if obj.is_instance_of::<PyFloat>() {
-        let f: f64 = obj
-            .extract()
-            .map_err(|_| fail(key, "cannot read this float"))?;
+        let f: f64 = obj.extract().map_err(|_| fail(key, "cannot read this float"))?;
         return Ok(Some(toml::Value::Float(f)));
     }
     if let Ok(s) = obj.cast::<PyString>() {
-        let s = s
-            .to_str()
-            .map_err(|_| fail(key, "string is not valid UTF-8"))?;
+        let s = s.to_str().map_err(|_| fail(key, "string is not valid UTF-8"))?;
         return Ok(Some(toml::Value::String(s.to_string())));
     }
     if let Ok(d) = obj.cast::<PyDict>() {
@@ -85,19 +66,13 @@ fn value(obj: &Bound<'_, PyAny>, key: &str) -> Result<Option<toml::Value>, Conve
     }
     // numpy arrays and scalars: their Python equivalents
     if obj.hasattr("tolist").unwrap_or(false) && obj.hasattr("dtype").unwrap_or(false) {
-        let plain = obj
-            .call_method0("tolist")
-            .map_err(|e| fail(key, format!("cannot convert this array: {e}")))?;
+        let plain = obj.call_method0("tolist").map_err(|e| fail(key, format!("cannot convert this array: {e}")))?;
         return value(&plain, key);
     }
     // paths (os.PathLike) as strings
     if obj.hasattr("__fspath__").unwrap_or(false) {
-        let os = py
-            .import("os")
-            .map_err(|e| fail(key, format!("cannot import os: {e}")))?;
-        let s = os
-            .call_method1("fspath", (obj,))
-            .map_err(|e| fail(key, format!("cannot convert this path: {e}")))?;
+        let os = py.import("os").map_err(|e| fail(key, format!("cannot import os: {e}")))?;
+        let s = os.call_method1("fspath", (obj,)).map_err(|e| fail(key, format!("cannot convert this path: {e}")))?;
         return value(&s, key);
     }
     // any other mapping
@@ -110,9 +85,8 @@ fn value(obj: &Bound<'_, PyAny>, key: &str) -> Result<Option<toml::Value>, Conve
                 .map_err(|e| fail(key, format!("cannot iterate over this mapping: {e}")))?;
             let mut kv = Vec::with_capacity(pairs.len());
             for p in pairs {
-                let (k, v): (Bound<'_, PyAny>, Bound<'_, PyAny>) = p
-                    .extract()
-                    .map_err(|_| fail(key, "mapping items must be (key, value) pairs"))?;
+                let (k, v): (Bound<'_, PyAny>, Bound<'_, PyAny>) =
+                    p.extract().map_err(|_| fail(key, "mapping items must be (key, value) pairs"))?;
                 kv.push((k, v));
             }
             return table(kv.into_iter(), key).map(Some);
@@ -120,10 +94,7 @@ fn value(obj: &Bound<'_, PyAny>, key: &str) -> Result<Option<toml::Value>, Conve
     }
     Err(fail(
         key,
-        format!(
-            "cannot write a value of type {} as TOML (use dicts, lists, str, int, float, bool)",
-            type_name(obj)
-        ),
+        format!("cannot write a value of type {} as TOML (use dicts, lists, str, int, float, bool)", type_name(obj)),
     ))
 }
 
@@ -134,16 +105,8 @@ fn table<'py>(
     let mut t = toml::Table::new();
     for (k, v) in items {
         let name: String = match k.cast::<PyString>() {
-            Ok(s) => s
-                .to_str()
-                .map_err(|_| fail(key, "a key is not valid UTF-8"))?
-                .to_string(),
-            Err(_) => {
-                return Err(fail(
-                    key,
-                    format!("keys must be strings, got {}", type_name(&k)),
-                ))
-            }
+            Ok(s) => s.to_str().map_err(|_| fail(key, "a key is not valid UTF-8"))?.to_string(),
+            Err(_) => return Err(fail(key, format!("keys must be strings, got {}", type_name(&k)))),
         };
         let path = join(key, &name);
         if let Some(val) = value(&v, &path)? {
@@ -169,10 +132,7 @@ fn array(obj: &Bound<'_, PyAny>, key: &str) -> Result<toml::Value, ConvertError>
     }
     let tables = out.iter().filter(|v| v.is_table()).count();
     if tables != 0 && tables != out.len() {
-        return Err(fail(
-            key,
-            "a list must hold either only tables (dicts) or no table at all",
-        ));
+        return Err(fail(key, "a list must hold either only tables (dicts) or no table at all"));
     }
     Ok(toml::Value::Array(out))
 }

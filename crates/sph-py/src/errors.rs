@@ -90,34 +90,16 @@ fn non_empty(s: &str) -> Option<&str> {
 }
 
 /// A Python `SimulationError` for a failed step; `output` names the result file of a failed run.
-pub fn simulation_error(
-    py: Python<'_>,
-    e: &SimError,
-    text: String,
-    output: Option<String>,
-) -> PyErr {
+pub fn simulation_error(py: Python<'_>, e: &SimError, text: String, output: Option<String>) -> PyErr {
     let err = SimulationError::new_err(text);
     let value = err.value(py);
     let (time, body, particle, field, stage) = match e {
-        SimError::NonFinite {
-            time,
-            body,
-            particle,
-            field,
-        } => (
-            *time,
-            Some(body.clone()),
-            Some(*particle),
-            Some(field.clone()),
-            None,
-        ),
-        SimError::Stage {
-            stage,
-            time,
-            body,
-            particle,
-            ..
-        } => (*time, body.clone(), *particle, None, Some(stage.clone())),
+        SimError::NonFinite { time, body, particle, field } => {
+            (*time, Some(body.clone()), Some(*particle), Some(field.clone()), None)
+        }
+        SimError::Stage { stage, time, body, particle, .. } => {
+            (*time, body.clone(), *particle, None, Some(stage.clone()))
+        }
         SimError::TimeStep { time, .. } => (*time, None, None, None, None),
     };
     let filled = (|| -> PyResult<()> {
@@ -138,12 +120,9 @@ pub fn simulation_error(
 /// The Python exception for a failed `fissure::run::run`.
 pub fn run_error(py: Python<'_>, e: &RunError) -> PyErr {
     match e {
-        RunError::Simulation { error, output, .. } => simulation_error(
-            py,
-            error,
-            e.to_string(),
-            Some(output.display().to_string()),
-        ),
+        RunError::Simulation { error, output, .. } => {
+            simulation_error(py, error, e.to_string(), Some(output.display().to_string()))
+        }
         RunError::Output(o) => PyOSError::new_err(o.to_string()),
         RunError::Threads { .. } => PyValueError::new_err(e.to_string()),
         #[allow(unreachable_patterns)]

@@ -37,7 +37,6 @@ mod _core {
     /// The TOML text that `Scene.from_dict` loads for `scenario`.
     #[pyfunction]
     fn dict_to_toml(py: Python<'_>, scenario: &Bound<'_, PyAny>) -> PyResult<String> {
-        crate::convert::dict_to_toml(scenario)
-            .map_err(|e| crate::errors::dict_error(py, &e.key, &e.message))
+        crate::convert::dict_to_toml(scenario).map_err(|e| crate::errors::dict_error(py, &e.key, &e.message))
     }
 }

@@ -37,16 +37,10 @@ impl PyScene {
                 rayon::ThreadPoolBuilder::new()
                     .num_threads(threads)
                     .build()
-                    .map_err(|e| {
-                        PyValueError::new_err(format!("cannot start {threads} threads: {e}"))
-                    })?,
+                    .map_err(|e| PyValueError::new_err(format!("cannot start {threads} threads: {e}")))?,
             )
         };
-        Ok(Self {
-            inner: Mutex::new(scene),
-            pool,
-            threads,
-        })
+        Ok(Self { inner: Mutex::new(scene), pool, threads })
     }
 
     fn lock(&self) -> MutexGuard<'_, Scene> {
@@ -67,25 +61,19 @@ fn in_pool<R: Send>(pool: Option<&rayon::ThreadPool>, f: impl FnOnce() -> R + Se
 }
 
 fn busy(_: impl std::fmt::Debug) -> PyErr {
-    PyRuntimeError::new_err("the scene is being stepped (by another thread, or from inside a run callback)")
+    PyRuntimeError::new_err("the scene is being stepped by another thread")
 }
 
 fn body_index(scene: &Scene, name: &str) -> PyResult<usize> {
     scene.world.body_id(name).ok_or_else(|| {
         let names: Vec<&str> = scene.world.bodies.iter().map(|b| b.name.as_str()).collect();
-        PyKeyError::new_err(format!(
-            "no body named `{name}`; bodies: {}",
-            names.join(", ")
-        ))
+        PyKeyError::new_err(format!("no body named `{name}`; bodies: {}", names.join(", ")))
     })
 }
 
 fn vectors_to_array<'py>(py: Python<'py>, v: &[Vec3]) -> Bound<'py, PyAny> {
     let flat: Vec<f64> = v.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
-    Array2::from_shape_vec((v.len(), 3), flat)
-        .expect("n x 3 values")
-        .into_pyarray(py)
-        .into_any()
+    Array2::from_shape_vec((v.len(), 3), flat).expect("n x 3 values").into_pyarray(py).into_any()
 }
 
 fn field_to_array<'py>(py: Python<'py>, f: &FieldRef<'_>) -> Bound<'py, PyAny> {
@@ -103,11 +91,7 @@ fn field_of<'py>(py: Python<'py>, scene: &Scene, body: usize, name: &str) -> PyR
         Some((_, f)) => Ok(field_to_array(py, f)),
         None => {
             let names: Vec<&str> = fields.iter().map(|(n, _)| *n).collect();
-            Err(PyKeyError::new_err(format!(
-                "body `{}` has no field `{name}`; fields: {}",
-                b.name,
-                names.join(", ")
-            )))
+            Err(PyKeyError::new_err(format!("body `{}` has no field `{name}`; fields: {}", b.name, names.join(", "))))
         }
     }
 }
@@ -144,26 +128,14 @@ fn step_chunk(scene: &mut Scene, target: f64, tol: f64) -> Chunk {
     let mut steps = 0;
     loop {
         if scene.time() + tol >= target {
-            return Chunk {
-                steps,
-                reached: true,
-                error: None,
-            };
+            return Chunk { steps, reached: true, error: None };
         }
         if let Err(e) = scene.step_until(target) {
-            return Chunk {
-                steps,
-                reached: false,
-                error: Some(e),
-            };
+            return Chunk { steps, reached: false, error: Some(e) };
         }
         steps += 1;
         if start.elapsed() >= CHUNK {
-            return Chunk {
-                steps,
-                reached: scene.time() + tol >= target,
-                error: None,
-            };
+            return Chunk { steps, reached: scene.time() + tol >= target, error: None };
         }
     }
 }
@@ -174,9 +146,7 @@ impl PyScene {
     #[staticmethod]
     #[pyo3(signature = (path, *, threads=None))]
     fn from_toml(py: Python<'_>, path: PathBuf, threads: Option<usize>) -> PyResult<Self> {
-        let scene = py
-            .detach(|| fissure::scenario::load_file(&path))
-            .map_err(|e| scenario_error(py, &e))?;
+        let scene = py.detach(|| fissure::scenario::load_file(&path)).map_err(|e| scenario_error(py, &e))?;
         Self::new(scene, threads)
     }
 
@@ -191,28 +161,18 @@ impl PyScene {
         base_dir: Option<PathBuf>,
         threads: Option<usize>,
     ) -> PyResult<Self> {
-        let text = crate::convert::dict_to_toml(scenario)
-            .map_err(|e| dict_error(py, &e.key, &e.message))?;
+        let text = crate::convert::dict_to_toml(scenario).map_err(|e| dict_error(py, &e.key, &e.message))?;
         let path = base_dir.unwrap_or_default().join("<dict>");
-        let scene = py
-            .detach(|| fissure::scenario::load_str(&text, &path))
-            .map_err(|e| scenario_error(py, &e))?;
+        let scene = py.detach(|| fissure::scenario::load_str(&text, &path)).map_err(|e| scenario_error(py, &e))?;
         Self::new(scene, threads)
     }
 
     /// Loads a scenario given as TOML text; `path` names it in messages and anchors relative paths.
     #[staticmethod]
     #[pyo3(signature = (text, *, path=None, threads=None))]
-    fn from_str(
-        py: Python<'_>,
-        text: &str,
-        path: Option<PathBuf>,
-        threads: Option<usize>,
-    ) -> PyResult<Self> {
+    fn from_str(py: Python<'_>, text: &str, path: Option<PathBuf>, threads: Option<usize>) -> PyResult<Self> {
         let path = path.unwrap_or_else(|| PathBuf::from("<string>"));
-        let scene = py
-            .detach(|| fissure::scenario::load_str(text, &path))
-            .map_err(|e| scenario_error(py, &e))?;
+        let scene = py.detach(|| fissure::scenario::load_str(text, &path)).map_err(|e| scenario_error(py, &e))?;
         Self::new(scene, threads)
     }
 
@@ -272,12 +232,7 @@ impl PyScene {
     /// Body names, in scenario order.
     #[getter]
     fn bodies(&self) -> Vec<String> {
-        self.lock()
-            .world
-            .bodies
-            .iter()
-            .map(|b| b.name.clone())
-            .collect()
+        self.lock().world.bodies.iter().map(|b| b.name.clone()).collect()
     }
 
     /// Total particle count.
@@ -289,12 +244,7 @@ impl PyScene {
     /// Names of the scheduled stages, in order.
     #[getter]
     fn stages(&self) -> Vec<String> {
-        self.lock()
-            .schedule
-            .stage_names()
-            .iter()
-            .map(|s| s.to_string())
-            .collect()
+        self.lock().schedule.stage_names().iter().map(|s| s.to_string()).collect()
     }
 
     /// The time-step policy, in words.
@@ -324,11 +274,7 @@ impl PyScene {
     /// A view of one body: its fields are read (copied) from the scene at each access.
     fn body(slf: &Bound<'_, Self>, name: &str) -> PyResult<PyBody> {
         let index = body_index(&slf.try_borrow().map_err(busy)?.lock(), name)?;
-        Ok(PyBody {
-            scene: slf.clone().unbind(),
-            index,
-            name: name.to_string(),
-        })
+        Ok(PyBody { scene: slf.clone().unbind(), index, name: name.to_string() })
     }
 
     /// The energy balance now, J: kinetic, internal, dissipated, external_work and balance
@@ -372,10 +318,7 @@ impl PyScene {
     /// The step the time-step policy would take now (before shortening it to land on an output time), s.
     fn stable_dt(&self, py: Python<'_>) -> PyResult<f64> {
         let s = self.lock();
-        s.schedule
-            .next_dt(&s.world)
-            .map(|(dt, _)| dt)
-            .map_err(|e| simulation_error(py, &e, e.to_string(), None))
+        s.schedule.next_dt(&s.world).map(|(dt, _)| dt).map_err(|e| simulation_error(py, &e, e.to_string(), None))
     }
 
     /// One step of the policy's size, never past `until` (default: the end time). Returns the step, s.
@@ -421,32 +364,16 @@ impl PyScene {
             let t0 = s.time();
             let until = until.unwrap_or(s.settings.end_time);
             if !until.is_finite() || until < t0 {
-                return Err(PyValueError::new_err(format!(
-                    "cannot run to t = {until:e} s from t = {t0:e} s"
-                )));
+                return Err(PyValueError::new_err(format!("cannot run to t = {until:e} s from t = {t0:e} s")));
             }
             let (clocks, tol) = match every {
                 Some(e) if !(e.is_finite() && e > 0.0) => {
-                    return Err(PyValueError::new_err(format!(
-                        "every must be a positive number of seconds, got {e}"
-                    )))
+                    return Err(PyValueError::new_err(format!("every must be a positive number of seconds, got {e}")))
                 }
                 Some(e) => (vec![Clock { interval: e, next: 0 }], 1e-9 * e),
                 None => {
                     let (fo, so) = (s.settings.output_interval, s.settings.series_interval);
-                    (
-                        vec![
-                            Clock {
-                                interval: fo,
-                                next: 0,
-                            },
-                            Clock {
-                                interval: so,
-                                next: 0,
-                            },
-                        ],
-                        1e-9 * fo.min(so),
-                    )
+                    (vec![Clock { interval: fo, next: 0 }, Clock { interval: so, next: 0 }], 1e-9 * fo.min(so))
                 }
             };
             (t0, clocks, until, tol)
@@ -460,10 +387,7 @@ impl PyScene {
             if t >= until - tol {
                 return Ok(steps);
             }
-            let target = clocks
-                .iter()
-                .map(|c| c.due(until))
-                .fold(until, f64::min);
+            let target = clocks.iter().map(|c| c.due(until)).fold(until, f64::min);
             loop {
                 let chunk = {
                     let mut this = slf.try_borrow_mut().map_err(busy)?;
@@ -507,16 +431,10 @@ impl PyScene {
         let opts = RunOptions {
             output: path,
             threads: Some(threads),
-            progress: if progress {
-                Progress::Auto
-            } else {
-                Progress::Quiet
-            },
+            progress: if progress { Progress::Auto } else { Progress::Quiet },
         };
         let (scene, _) = self.scene_mut();
-        let summary = py
-            .detach(|| fissure::run::run(scene, &opts))
-            .map_err(|e| run_error(py, &e))?;
+        let summary = py.detach(|| fissure::run::run(scene, &opts)).map_err(|e| run_error(py, &e))?;
         let d = PyDict::new(py);
         d.set_item("name", &summary.name)?;
         d.set_item("steps", summary.steps)?;
@@ -552,11 +470,7 @@ fn find_probe<'a>(s: &'a Scene, name: &str) -> PyResult<&'a fissure::probe::Prob
         let names: Vec<&str> = s.probes.iter().map(|p| p.name.as_str()).collect();
         PyKeyError::new_err(format!(
             "no probe named `{name}`; probes: {}",
-            if names.is_empty() {
-                "none".to_string()
-            } else {
-                names.join(", ")
-            }
+            if names.is_empty() { "none".to_string() } else { names.join(", ") }
         ))
     })
 }
@@ -611,30 +525,20 @@ impl PyBody {
     /// Field names, as in the result file.
     #[getter]
     fn fields(&self, py: Python<'_>) -> PyResult<Vec<String>> {
-        self.with(py, |s| {
-            Ok(s.world.bodies[self.index]
-                .fields()
-                .iter()
-                .map(|(n, _)| n.to_string())
-                .collect())
-        })
+        self.with(py, |s| Ok(s.world.bodies[self.index].fields().iter().map(|(n, _)| n.to_string()).collect()))
     }
 
     /// Positions, m, shape (n, 3).
     #[getter]
     fn position<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        self.with(py, |s| {
-            Ok(vectors_to_array(py, &s.world.bodies[self.index].particles.position))
-        })
+        self.with(py, |s| Ok(vectors_to_array(py, &s.world.bodies[self.index].particles.position)))
     }
 
     /// Velocities, m/s, shape (n, 3). Settable before the first step (initial velocities): an (n, 3) or
     /// (n, dimension) array, or one vector for every particle.
     #[getter]
     fn velocity<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        self.with(py, |s| {
-            Ok(vectors_to_array(py, &s.world.bodies[self.index].particles.velocity))
-        })
+        self.with(py, |s| Ok(vectors_to_array(py, &s.world.bodies[self.index].particles.velocity)))
     }
 
     #[setter]
@@ -655,10 +559,7 @@ impl PyBody {
             ));
         }
         if body.fixed {
-            return Err(PyValueError::new_err(format!(
-                "body `{}` is fixed: it never moves",
-                body.name
-            )));
+            return Err(PyValueError::new_err(format!("body `{}` is fixed: it never moves", body.name)));
         }
         let n = body.particles.len();
         let arr = if arr.cast::<numpy::PyArray1<f64>>().is_ok() {
@@ -669,9 +570,7 @@ impl PyBody {
             arr
         };
         let arr = arr.cast::<PyArray2<f64>>().map_err(|_| {
-            PyValueError::new_err(format!(
-                "velocity must have shape ({n}, 3), ({n}, {dim}) or ({dim},)"
-            ))
+            PyValueError::new_err(format!("velocity must have shape ({n}, 3), ({n}, {dim}) or ({dim},)"))
         })?;
         let shape = arr.shape().to_vec();
         if shape[0] != n || !(shape[1] == 3 || shape[1] == dim) {
@@ -687,9 +586,7 @@ impl PyBody {
             let z = if row.len() > 2 { row[2] } else { 0.0 };
             let vi = Vec3::new(row[0], row[1], z);
             if !(vi.x.is_finite() && vi.y.is_finite() && vi.z.is_finite()) {
-                return Err(PyValueError::new_err(format!(
-                    "velocity of particle {i} is not finite"
-                )));
+                return Err(PyValueError::new_err(format!("velocity of particle {i} is not finite")));
             }
             if dim == 2 && z != 0.0 {
                 return Err(PyValueError::new_err(format!(
@@ -705,9 +602,7 @@ impl PyBody {
     /// Accelerations, m/s², shape (n, 3).
     #[getter]
     fn acceleration<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        self.with(py, |s| {
-            Ok(vectors_to_array(py, &s.world.bodies[self.index].particles.acceleration))
-        })
+        self.with(py, |s| Ok(vectors_to_array(py, &s.world.bodies[self.index].particles.acceleration)))
     }
 
     /// Particle masses, kg, shape (n,).
@@ -738,12 +633,7 @@ impl PyBody {
     }
 
     fn __contains__(&self, py: Python<'_>, field: &str) -> PyResult<bool> {
-        self.with(py, |s| {
-            Ok(s.world.bodies[self.index]
-                .fields()
-                .iter()
-                .any(|(n, _)| *n == field))
-        })
+        self.with(py, |s| Ok(s.world.bodies[self.index].fields().iter().any(|(n, _)| *n == field)))
     }
 
     fn __len__(&self, py: Python<'_>) -> PyResult<usize> {
@@ -753,12 +643,7 @@ impl PyBody {
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         self.with(py, |s| {
             let b = &s.world.bodies[self.index];
-            Ok(format!(
-                "<fissure.Body `{}` ({}): {} particles>",
-                b.name,
-                b.kind.name(),
-                b.particles.len()
-            ))
+            Ok(format!("<fissure.Body `{}` ({}): {} particles>", b.name, b.kind.name(), b.particles.len()))
         })
     }
 }

@@ -1,0 +1,212 @@
+#!/usr/bin/env python3
+"""Fluid validation study (fluids.md): runs each case of scenarios/ at several resolutions with the release
+`fissure` binary, measures the error against its reference and the cost, and writes
+
+  docs/validation/fluids.md     tables (particles, steps, wall time, error) per case
+  docs/validation/*.png         the quantity against its reference, one curve per resolution
+  docs/validation/dam_break_wall_pressure.csv   the wall-pressure probes (compared afterwards)
+
+Usage:  python3 benches/validation/fluids.py [case ...] [--threads N]
+Cases:  hydrostatic acoustic martin_moyce koshizuka_oka wall_pressure (default: all)
+Needs:  cargo build --release; pip install h5py matplotlib numpy
+"""
+import argparse, csv, re, subprocess, sys, time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+
+ROOT = Path(__file__).resolve().parents[2]
+EXE = ROOT / "target" / "release" / "fissure"
+OUT = ROOT / "target" / "validation"
+DOC = ROOT / "docs" / "validation"
+REF = ROOT.parent / "shared" / "reference"
+G = 9.81
+
+
+def run(case, scenario, spacing, label, threads, extra=()):
+    """Runs `scenario` with every `spacing = ...` replaced; returns (h5 path, info dict)."""
+    text = (ROOT / "scenarios" / scenario).read_text()
+    text = re.sub(r"^spacing = [0-9.eE+-]+", f"spacing = {spacing!r}", text, flags=re.M)
+    for a, b in extra:
+        text = text.replace(a, b)
+    OUT.mkdir(parents=True, exist_ok=True)
+    toml = OUT / f"{case}_{label}.toml"
+    toml.write_text(text)
+    h5 = OUT / f"{case}_{label}.h5"
+    t0 = time.time()
+    subprocess.run([str(EXE), "run", str(toml), "-o", str(h5), "-q", "--threads", str(threads)], check=True,
+                   stdout=subprocess.DEVNULL)
+    wall = time.time() - t0
+    with h5py.File(h5) as f:
+        last = sorted(f["frames"].keys())[-1]
+        n = sum(f["frames"][last][b]["position"].shape[0] for b in f["frames"][last])
+        nf = f["frames"]["000000"]["water"]["position"].shape[0]
+        steps = int(f.attrs["steps"])
+    return h5, dict(label=label, spacing=spacing, particles=n, fluid=nf, steps=steps, wall=wall,
+                    rate=n * steps / wall)
+
+
+def series(h5, name):
+    with h5py.File(h5) as f:
+        return f["series"][name][:]
+
+
+def table(rows, error_name):
+    lines = [f"| resolution | spacing [m] | particles (fluid) | steps | wall time [s] | particle-steps/s | {error_name} |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        lines.append(f"| {r['label']} | {r['spacing']:.5g} | {r['particles']} ({r['fluid']}) | {r['steps']} | "
+                     f"{r['wall']:.1f} | {r['rate']:.3g} | {r['error']} |")
+    return "\n".join(lines)
+
+
+def hydrostatic(threads):
+    H, rows = 1.0, []
+    fig, ax = plt.subplots(figsize=(5, 4))
+    z = 0.05 + 0.1 * np.arange(10)
+    exact = 1000 * G * (H - z)
+    for k in (20, 40, 80):
+        h5, info = run("hydrostatic", "hydrostatic_2d.toml", H / k, f"H/{k}", threads)
+        s = series(h5, "pressure_line")
+        err = np.abs(s[:, 1:] - exact).max(axis=1) / (1000 * G * H)
+        bad = np.nonzero(err > 0.01)[0]
+        settle = s[bad[-1] + 1, 0] if len(bad) and bad[-1] + 1 < len(s) else (0.0 if not len(bad) else float("nan"))
+        info["error"] = f"{100 * err[-1]:.2f} % of ρ₀gH at t = {s[-1, 0]:.1f} s; ≤ 1 % from t = {settle:.2f} s"
+        info["value"] = err[-1]
+        rows.append(info)
+        ax.plot(s[-1, 1:] / (1000 * G * H), z, "o-", label=f"H/{k}")
+    ax.plot(exact / (1000 * G * H), z, "k--", label="ρ₀ g (H − z)")
+    ax.set_xlabel("p / (ρ₀ g H)"); ax.set_ylabel("z / H"); ax.legend(); ax.set_title("Hydrostatic column, t = 2 s")
+    fig.tight_layout(); fig.savefig(DOC / "hydrostatic.png", dpi=110); plt.close(fig)
+    return ("Hydrostatic column (fluids.md §1)",
+            "2-D, H = 1 m, c₀ = 63 m/s, Tait, damping 10/s until t = 1 s then free; error = max over 10 points of "
+            "the column's centre line of |p − ρ₀g(H − z)| / ρ₀gH at the end; settling time = from when it stays ≤ 1 %.",
+            table(rows, "pressure error"), "hydrostatic.png")
+
+
+def acoustic(threads):
+    rows, amp, pb = [], 1000 * 1482 * 0.1 / 2, 1e5
+    fig, ax = plt.subplots(figsize=(6, 4))
+
+    def arrival(s):
+        t, p = s[:, 0], s[:, 1] - pb
+        k = np.argmax(p > 0.5 * amp)
+        return t[k - 1] + (0.5 * amp - p[k - 1]) / (p[k] - p[k - 1]) * (t[k] - t[k - 1])
+
+    for dx in (0.01, 0.005, 0.0025):
+        h5, info = run("acoustic", "acoustic_pulse_2d.toml", dx, f"dx={dx * 1000:g}mm", threads)
+        a, b = series(h5, "p_near"), series(h5, "p_far")
+        c = 0.4 / (arrival(b) - arrival(a))
+        info["error"] = f"c = {c:.1f} m/s ({100 * (c - 1482) / 1482:+.2f} %)"
+        rows.append(info)
+        ax.plot(b[:, 0] * 1e3, (b[:, 1] - pb) / amp, label=f"x = 1.8 m, Δx = {dx * 1000:g} mm")
+    ax.axvline(0.7 / 1482 * 1e3, color="k", ls="--", label="arrival at c₀")
+    ax.set_xlabel("t [ms]"); ax.set_ylabel("(p − p_b) / (ρ₀c₀U/2)"); ax.legend(fontsize=8)
+    ax.set_title("Acoustic pulse in water, c₀ = 1482 m/s")
+    fig.tight_layout(); fig.savefig(DOC / "acoustic.png", dpi=110); plt.close(fig)
+    return ("Acoustic pulse (real water)",
+            "2-D tube 2 m × 0.05 m, linear EOS, 1 bar background; a slice at 0.1 m/s emits a 74 kPa pulse; speed "
+            "from the half-amplitude arrival times at x = 1.4 m and 1.8 m.", table(rows, "pulse speed"), "acoustic.png")
+
+
+def dam_break(threads, case, scenario, width, csvname, label_char, divisions):
+    ref = np.loadtxt(REF / csvname, delimiter=",", skiprows=3)
+    rows = []
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(ref[:, 0], ref[:, 1], "ks", label="experiment")
+    wall = {"martin_moyce": 15.0, "koshizuka_oka": 4.0}[case]
+    for k in divisions:
+        dx = width / k
+        h5, info = run(case, scenario, dx, f"{label_char}/{k}", threads)
+        s = series(h5, "front")
+        T = s[:, 0] * np.sqrt(2 * G / width)
+        Z = (s[:, 1] + dx / 2) / width
+        # compare up to the far wall (before the front reaches it)
+        upto = np.argmax(Z >= wall - 0.05) if (Z >= wall - 0.05).any() else len(Z)
+        mask = ref[:, 0] <= T[max(upto - 1, 0)]
+        zi = np.interp(ref[mask, 0], T, Z)
+        e = (zi - ref[mask, 1]) / ref[mask, 1]
+        late = ref[mask, 0] >= 2.0
+        info["error"] = (f"max {100 * np.abs(e).max():.1f} %, mean {100 * e.mean():+.1f} %; "
+                         f"T ≥ 2: max {100 * np.abs(e[late]).max():.1f} %")
+        rows.append(info)
+        ax.plot(T[:upto], Z[:upto], label=f"fissure {label_char}/{k}")
+    ax.set_xlabel("t √(2g/a)" if case == "martin_moyce" else "t √(2g/L)")
+    ax.set_ylabel("Z / a" if case == "martin_moyce" else "z / L")
+    ax.legend(); ax.set_title({"martin_moyce": "Dam break, Martin & Moyce (1952)", "koshizuka_oka": "Dam break, Koshizuka & Oka (1996)"}[case])
+    fig.tight_layout(); fig.savefig(DOC / f"{case}.png", dpi=110); plt.close(fig)
+    return rows
+
+
+def martin_moyce(threads):
+    rows = dam_break(threads, "martin_moyce", "dam_break_mm_2d.toml", 0.05715, "dam_break_martin_moyce.csv", "a", (20, 40, 60))
+    return ("Dam break, Martin & Moyce",
+            "2-D, a = 0.05715 m, column a × 2a, tank 15a, c₀ = 20 m/s, Tait, α = 0.02, δ = 0.1, tension cut-off at 0; "
+            "front = furthest particle within 0.1a of the floor + Δx/2; relative error of Z/a at the data times.",
+            table(rows, "front error"), "martin_moyce.png")
+
+
+def koshizuka_oka(threads):
+    rows = dam_break(threads, "koshizuka_oka", "dam_break_ko_2d.toml", 0.146, "dam_break_koshizuka_oka.csv", "L", (20, 40, 60))
+    return ("Dam break, Koshizuka & Oka",
+            "2-D, L = 0.146 m, column L × 2L, tank 4L, c₀ = 30 m/s; front as above; error of z/L at the data times.",
+            table(rows, "front error"), "koshizuka_oka.png")
+
+
+def wall_pressure(threads):
+    H0, rows = 0.6, []
+    fig, axs = plt.subplots(2, 1, figsize=(6, 6), sharex=True)
+    out = {}
+    for k in (20, 40, 60):
+        h5, info = run("wall_pressure", "dam_break_wall_pressure_2d.toml", H0 / k, f"H0/{k}", threads)
+        p1, p2 = series(h5, "p1"), series(h5, "p2")
+        T = p1[:, 0] * np.sqrt(G / H0)
+        q1, q2 = np.nan_to_num(p1[:, 1]) / (1000 * G * H0), np.nan_to_num(p2[:, 1]) / (1000 * G * H0)
+        out[k] = (T, q1, q2)
+        info["error"] = f"peak p/(ρ₀gH₀): {q1.max():.2f} (0.2667H₀), {q2.max():.2f} (0.9733H₀); reference held for review"
+        rows.append(info)
+        axs[0].plot(T, q1, lw=0.8, label=f"H0/{k}")
+        axs[1].plot(T, q2, lw=0.8, label=f"H0/{k}")
+    axs[0].set_ylabel("p/(ρ₀gH₀) at 0.2667 H₀"); axs[1].set_ylabel("p/(ρ₀gH₀) at 0.9733 H₀")
+    axs[1].set_xlabel("t √(g/H₀)"); axs[0].legend(); axs[0].set_title("Dam break: pressure on the far wall")
+    fig.tight_layout(); fig.savefig(DOC / "wall_pressure.png", dpi=110); plt.close(fig)
+    k = max(out)
+    T, q1, q2 = out[k]
+    with open(DOC / "dam_break_wall_pressure.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        f.write(f"# fissure dam break wall pressure, 2-D, H0 = 0.6 m, spacing H0/{k}, c0 = 35 m/s; "
+                "probes on the far wall (point interpolation at the wall face)\n")
+        w.writerow(["t_sqrt_g_over_H0", "p_over_rho0_g_H0_at_0.2667H0", "p_over_rho0_g_H0_at_0.9733H0"])
+        for row in zip(T, q1, q2):
+            w.writerow([f"{x:.5f}" for x in row])
+    return ("Dam break, pressure on the far wall",
+            "2-D, H₀ = 0.6 m, column 2H₀ × H₀ in a tank 5.366H₀, c₀ = 35 m/s; probes on the far wall. The curves "
+            f"(finest resolution H0/{k}) are in `dam_break_wall_pressure.csv`; the reference is held for review.",
+            table(rows, "result"), "wall_pressure.png")
+
+
+CASES = dict(hydrostatic=hydrostatic, acoustic=acoustic, martin_moyce=martin_moyce, koshizuka_oka=koshizuka_oka,
+             wall_pressure=wall_pressure)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("cases", nargs="*", default=list(CASES))
+    ap.add_argument("--threads", type=int, default=2)
+    args = ap.parse_args()
+    if not EXE.exists():
+        sys.exit(f"{EXE} not found: run `cargo build --release` first")
+    DOC.mkdir(parents=True, exist_ok=True)
+    for name in args.cases:
+        title, setup, tab, png = CASES[name](args.threads)
+        section = f"## {title}\n\n{setup}\n\n{tab}\n\n![{title}]({png})\n"
+        (DOC / f"{name}.md").write_text(section)
+        print(section, flush=True)
+
+
+if __name__ == "__main__":
+    main()
