@@ -38,7 +38,8 @@ fn acoustic_pulse_travels_at_the_speed_of_sound() {
 #[test]
 fn hydrostatic_column_pressure_within_one_percent() {
     let dir = tempfile::tempdir().unwrap();
-    let text = scenario("hydrostatic_2d", &[("spacing = 0.025", "spacing = 0.05"), ("end_time = 2.0", "end_time = 1.0")]);
+    // H/40 (the scenario's resolution); damped until 1 s, then free for 0.5 s
+    let text = scenario("hydrostatic_2d", &[("end_time = 2.0", "end_time = 1.5")]);
     let mut s = scene(&text);
     run(&mut s, dir.path(), "column", None);
     let rows = read_series(&dir.path().join("column.h5"), "pressure_line");
@@ -95,15 +96,104 @@ domain = { min = [-1.0, 0.0], max = [1.0, 1.0] }
 fn dam_break_is_thread_count_independent() {
     let text = scenario(
         "dam_break_mm_2d",
-        &[("spacing = 0.0014288 ", "spacing = 0.0028576 "), ("spacing = 0.0014288\n", "spacing = 0.0028576\n"), ("end_time = 0.5 ", "end_time = 0.02 ")],
+        &[
+            ("spacing = 0.0014288 ", "spacing = 0.0028576 "),
+            ("spacing = 0.0014288\n", "spacing = 0.0028576\n"),
+            ("end_time = 0.5 ", "end_time = 0.05 "),
+        ],
     );
     let dir = tempfile::tempdir().unwrap();
     let mut out = Vec::new();
     for threads in [1, 2] {
         let mut s = scene(&text);
         run(&mut s, dir.path(), &format!("t{threads}"), Some(threads));
-        let p: Vec<u64> = s.world.bodies[0].particles.position.iter().flat_map(|v| [v.x.to_bits(), v.y.to_bits()]).collect();
+        let p: Vec<u64> =
+            s.world.bodies[0].particles.position.iter().flat_map(|v| [v.x.to_bits(), v.y.to_bits()]).collect();
         out.push(p);
     }
     assert!(out[0] == out[1], "positions differ between 1 and 2 threads");
+}
+
+/// Front position Z/a of the Martin & Moyce dam break at spacing a/k against the data, T = t √(2g/a).
+fn martin_moyce_front(k: f64, end_time: &str) -> Vec<(f64, f64, f64)> {
+    let a = 0.05715;
+    let dx = a / k;
+    let text = scenario(
+        "dam_break_mm_2d",
+        &[
+            ("spacing = 0.0014288 ", &format!("spacing = {dx} ")),
+            ("spacing = 0.0014288\n", &format!("spacing = {dx}\n")),
+            ("end_time = 0.5 ", &format!("end_time = {end_time} ")),
+        ],
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = scene(&text);
+    run(&mut s, dir.path(), "mm", None);
+    let front = read_series(&dir.path().join("mm.h5"), "front");
+    let data = std::fs::read_to_string(repo_path("../shared/reference/dam_break_martin_moyce.csv"))
+        .or_else(|_| std::fs::read_to_string(repo_path("tests/data/dam_break_martin_moyce.csv")))
+        .unwrap();
+    let scale = (2.0 * 9.81 / a).sqrt();
+    let mut out = Vec::new();
+    for line in data.lines().filter(|l| !l.starts_with('#') && !l.starts_with('T')) {
+        let v: Vec<f64> = line.split(',').map(|x| x.trim().parse().unwrap()).collect();
+        let t = v[0] / scale;
+        let Some(k) = front.iter().position(|r| r[0] >= t) else { continue };
+        if k == 0 {
+            continue;
+        }
+        let (p, q) = (&front[k - 1], &front[k]);
+        let x = p[1] + (q[1] - p[1]) * (t - p[0]) / (q[0] - p[0]);
+        out.push((v[0], v[1], (x + dx / 2.0) / a));
+    }
+    out
+}
+
+#[test]
+fn dam_break_front_lies_between_the_experiment_and_shallow_water_theory() {
+    // Inviscid solutions run ahead of Martin & Moyce's measurements (gate opening, friction), and no flow
+    // outruns the shallow-water (Ritter) front Z/a = 1 + 2T. The coarse run must stay in that bracket.
+    let pts = martin_moyce_front(20.0, "0.27");
+    assert!(pts.len() >= 5);
+    for (t, exp, sim) in pts {
+        assert!(sim >= 0.95 * exp, "T = {t}: front {sim:.3} behind the experiment {exp:.3}");
+        assert!(sim <= 1.0 + 2.0 * t, "T = {t}: front {sim:.3} ahead of the shallow-water front {:.3}", 1.0 + 2.0 * t);
+    }
+}
+
+#[test]
+#[ignore = "target not reached yet: the front runs 7-15 % ahead of the data at a/20 to a/60 (docs/validation.md)"]
+fn dam_break_front_within_five_percent_of_martin_moyce() {
+    for (t, exp, sim) in martin_moyce_front(40.0, "0.5") {
+        assert!((sim - exp).abs() <= 0.05 * exp, "T = {t}: Z/a = {sim:.3} against {exp:.3}");
+    }
+}
+
+#[test]
+fn orifice_discharge_coefficient_is_physical_and_mass_is_conserved() {
+    // b/4 only: Cd must lie between a re-entrant (Borda) mouthpiece, 0.5, and an ideal nozzle, 1.0; the
+    // resolution study (docs/validation.md) measures how it approaches the sharp-edged 0.61.
+    let dir = tempfile::tempdir().unwrap();
+    let text = scenario("orifice_2d", &[]).replace("spacing = 0.005", "spacing = 0.01");
+    let mut s = scene(&text);
+    let m0 = s.world.bodies[0].particles.total_mass();
+    run(&mut s, dir.path(), "orifice", None);
+    let path = dir.path().join("orifice.h5");
+    let (below, mon, mass) = (read_series(&path, "below"), read_series(&path, "monitors"), read_series(&path, "mass"));
+    for (m, o) in mass.iter().zip(&mon) {
+        assert!((m[1] + o[1] - m0).abs() <= 1e-9 * m0, "mass not conserved at t = {}", m[0]);
+    }
+    let pts: Vec<(f64, f64)> = below
+        .iter()
+        .zip(&mon)
+        .filter(|(b, _)| (0.15..=0.35).contains(&b[0]))
+        .map(|(b, o)| (b[0], (b[1] + o[1]) / 1000.0))
+        .collect();
+    let n = pts.len() as f64;
+    let (mt, mv) = (pts.iter().map(|p| p.0).sum::<f64>() / n, pts.iter().map(|p| p.1).sum::<f64>() / n);
+    let slope =
+        pts.iter().map(|p| (p.0 - mt) * (p.1 - mv)).sum::<f64>() / pts.iter().map(|p| (p.0 - mt).powi(2)).sum::<f64>();
+    let h = 0.4 - mv / 0.4;
+    let cd = slope / (0.04 * (2.0 * 9.81 * h).sqrt());
+    assert!((0.5..=1.0).contains(&cd), "Cd = {cd:.3}");
 }

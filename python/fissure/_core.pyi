@@ -1,7 +1,7 @@
 # Stub of the compiled module built from crates/sph-py (checked by `python -m mypy.stubtest fissure._core`).
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any, TypedDict, final
 
 import numpy as np
@@ -66,7 +66,7 @@ class Scene:
     def from_toml(path: _Path, *, threads: int | None = None) -> Scene: ...
     @staticmethod
     def from_dict(
-        scenario: dict[str, Any], *, base_dir: _Path | None = None, threads: int | None = None
+        scenario: Mapping[str, Any], *, base_dir: _Path | None = None, threads: int | None = None
     ) -> Scene: ...
     @staticmethod
     def from_str(text: str, *, path: _Path | None = None, threads: int | None = None) -> Scene: ...
@@ -113,7 +113,7 @@ class Scene:
         self,
         until: float | None = None,
         every: float | None = None,
-        callback: Callable[[Scene], bool | None] | None = None,
+        callback: Callable[[Scene], object] | None = None,
     ) -> int: ...
     def run_to_file(self, path: _Path, *, threads: int | None = None, progress: bool = False) -> _RunSummary: ...
 
@@ -149,4 +149,4 @@ class Body:
     def __len__(self) -> int: ...
 
 def cli(argv: list[str]) -> int: ...
-def dict_to_toml(scenario: dict[str, Any]) -> str: ...
+def dict_to_toml(scenario: Mapping[str, Any]) -> str: ...

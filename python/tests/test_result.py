@@ -68,7 +68,7 @@ def test_to_pandas(result_file: Path) -> None:
     else:
         df = r.to_pandas("energy")
         assert list(df.columns)[0] == "time" and len(df) == 21  # type: ignore[union-attr]
-        assert set(r.to_pandas()) == set(r.series_names)  # type: ignore[arg-type]
+        assert set(r.to_pandas()) == set(r.series_names)
 
 
 def test_not_a_result_file(tmp_path: Path) -> None:

@@ -552,12 +552,15 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
         let mut particles = ParticleSet::new(positions, volume, density);
         particles.velocity.iter_mut().for_each(|v| *v = velocity);
         for init in &bs.initial {
-            let (Some(region), Some(v)) = (c.region(&init.get_ref().region), c.vector(&init.get_ref().velocity, "velocity"))
+            let (Some(region), Some(v)) =
+                (c.region(&init.get_ref().region), c.vector(&init.get_ref().velocity, "velocity"))
             else {
                 continue;
             };
             match select(&particles.position, Some(region), dim) {
-                Selection::Indices(idx) if !idx.is_empty() => idx.iter().for_each(|&i| particles.velocity[i as usize] = v),
+                Selection::Indices(idx) if !idx.is_empty() => {
+                    idx.iter().for_each(|&i| particles.velocity[i as usize] = v)
+                }
                 _ => c.err("this region contains no particle of the body", span(&init.get_ref().region)),
             }
         }
@@ -732,7 +735,8 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
                 v
             }
         };
-        let h = walls.iter().map(|&w| world.bodies[w].smoothing_length).fold(world.bodies[id].smoothing_length, f64::max);
+        let h =
+            walls.iter().map(|&w| world.bodies[w].smoothing_length).fold(world.bodies[id].smoothing_length, f64::max);
         let name = format!("fluid:{}", world.bodies[id].name);
         stages.push(Box::new(FluidStage::new(id, walls, params, kernel, h, name)));
     }
@@ -895,17 +899,17 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
 /// The material of a wall body given without one.
 fn no_material() -> MaterialSpec {
     MaterialSpec {
-    name: Spanned::new(0..0, String::new()),
-    density: Spanned::new(0..0, 1.0),
-    sound_speed: None,
-    eos: None,
-    gamma: None,
-    background_pressure: None,
-    tension: None,
-    tension_pressure: None,
-    alpha: None,
-    beta: None,
-    density_diffusion: None,
+        name: Spanned::new(0..0, String::new()),
+        density: Spanned::new(0..0, 1.0),
+        sound_speed: None,
+        eos: None,
+        gamma: None,
+        background_pressure: None,
+        tension: None,
+        tension_pressure: None,
+        alpha: None,
+        beta: None,
+        density_diffusion: None,
     }
 }
 

@@ -31,7 +31,12 @@ pub enum Shape {
     /// Wall layers around the box [min, max]: `layers` particle layers outside each face, except the faces
     /// listed open (`open[axis][0]` the low face, `[1]` the high face). Lattice-aligned with a box fill of the
     /// same interior, so fluid and wall particles sit one spacing apart across the face.
-    Container { min: Vec3, max: Vec3, layers: usize, open: [[bool; 2]; 3] },
+    Container {
+        min: Vec3,
+        max: Vec3,
+        layers: usize,
+        open: [[bool; 2]; 3],
+    },
 }
 
 /// The names `type` accepts.
@@ -237,8 +242,10 @@ mod tests {
         // 2-D tank open at the top: (10 + 6) x (5 + 3) lattice minus the 10 x 5 interior
         assert_eq!(walls.len(), 16 * 8 - 50);
         let (fluid, _) = Shape::Box { min: Vec3::zeros(), max: Vec3::new(1.0, 0.5, 0.0) }.generate(0.1, 2).unwrap();
-        let closest =
-            walls.iter().map(|w| fluid.iter().map(|f| (w - f).norm()).fold(f64::MAX, f64::min)).fold(f64::MAX, f64::min);
+        let closest = walls
+            .iter()
+            .map(|w| fluid.iter().map(|f| (w - f).norm()).fold(f64::MAX, f64::min))
+            .fold(f64::MAX, f64::min);
         assert!((closest - 0.1).abs() < 1e-12, "fluid and walls one spacing apart, got {closest}");
         assert!(walls.iter().all(|w| w.y < 0.5));
     }
