@@ -6,14 +6,16 @@
 //!   1. continuity, ρ_{n+1} = ρ_n + Δt Dρ with
 //!      Dρ_i = Σ_j m_j v_ij·∇_iW_ij + δ h c₀ Σ_j 2 ψ_ij (x_j − x_i)·∇_iW_ij / r_ij² · V_j,
 //!      ψ_ij = (ρ_j − ρ_i) − ρ₀ g·(x_j − x_i)/c₀² (fluid pairs only; the hydrostatic part is not diffused).
-//!      Density thus moves with the positions (a symplectic-Euler pairing with the velocity kicks); the
-//!      alternative of kicking density like velocity with an extrapolated predictor was measured to be
-//!      unstable above Courant 0.25 and to slow acoustic fronts by 4–5 %;
+//!      Density thus moves with the positions (a symplectic-Euler pairing with the velocity kicks); kicking
+//!      density like velocity with an extrapolated predictor was measured unstable above Courant 0.25 in the
+//!      dam break. Walls show the continuity equation the fluid's extrapolated velocity with its normal part
+//!      mirrored (where the wall normal is known): with the walls' own zero velocity instead, acoustic fronts
+//!      along the walls of a 10-particle-high tube ran 4–10 % slow (first order in Δx);
 //!   2. pressures from the equation of state; wall particles get a pressure, density and (no-slip) velocity
 //!      extrapolated from the fluid (Adami et al. 2012);
 //!   3. momentum a_i = −Σ_j m_j (p_i/ρ_i² + p_j/ρ_j² + Π_ij) ∇_iW_ij, with Monaghan's
-//!   Π_ij = (−α c₀ μ_ij + β μ_ij²)/ρ̄_ij, μ_ij = h v_ij·x_ij/(r_ij² + 0.01h²) when v_ij·x_ij < 0 (between
-//!   fluid particles, and with no-slip walls only);
+//!      Π_ij = (−α c₀ μ_ij + β μ_ij²)/ρ̄_ij, μ_ij = h v_ij·x_ij/(r_ij² + 0.01h²) when v_ij·x_ij < 0 (between
+//!      fluid particles, and with no-slip walls only);
 //!
 //! Every loop writes only its own particle's entry; neighbours come from the scene's grid in a fixed
 //! order, so results do not depend on the thread count.
@@ -162,8 +164,12 @@ impl FluidStage {
         let Some(dom) = self.params.domain else { return };
         let dim = world.dim;
         let body = &mut world.bodies[self.fluid];
-        let keep: Vec<bool> =
-            body.particles.position.par_iter().map(|p| (0..dim).all(|a| p[a] >= dom.min[a] && p[a] <= dom.max[a])).collect();
+        let keep: Vec<bool> = body
+            .particles
+            .position
+            .par_iter()
+            .map(|p| (0..dim).all(|a| p[a] >= dom.min[a] && p[a] <= dom.max[a]))
+            .collect();
         if keep.iter().all(|&k| k) {
             return;
         }
