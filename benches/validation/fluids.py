@@ -75,8 +75,8 @@ def hydrostatic(threads):
         s = series(h5, "pressure_line")
         err = np.abs(s[:, 1:] - exact).max(axis=1) / (1000 * G * H)
         bad = np.nonzero(err > 0.01)[0]
-        settle = s[bad[-1] + 1, 0] if len(bad) and bad[-1] + 1 < len(s) else (0.0 if not len(bad) else float("nan"))
-        info["error"] = f"{100 * err[-1]:.2f} % of ρ₀gH at t = {s[-1, 0]:.1f} s; ≤ 1 % from t = {settle:.2f} s"
+        settle = s[bad[-1] + 1, 0] if len(bad) and bad[-1] + 1 < len(s) else (0.0 if not len(bad) else None)
+        info["error"] = (f"{100 * err[-1]:.2f} % of ρ₀gH at t = {s[-1, 0]:.1f} s; " + (f"≤ 1 % from t = {settle:.2f} s" if settle is not None else "not ≤ 1 % at the end"))
         info["value"] = err[-1]
         rows.append(info)
         ax.plot(s[-1, 1:] / (1000 * G * H), z, "o-", label=f"H/{k}")

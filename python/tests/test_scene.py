@@ -380,3 +380,17 @@ def test_failed_run_to_file_raises_and_marks_the_file(tmp_path: Path) -> None:
         assert not r.complete and r.status == "failed"
         assert r.error is not None and r.error.startswith(WHERE)
         assert r.times.tolist() == pytest.approx([0.0, 0.1, 0.2, 0.3])
+
+
+def test_thread_counts_do_not_change_results() -> None:
+    finals = []
+    for threads in (1, 2, 0):
+        s = fissure.Scene.from_toml(BALLISTIC, threads=threads)
+        assert s.threads == threads
+        s.run(until=0.5)
+        finals.append(s.body("shot").position)
+    assert all(np.array_equal(finals[0], f) for f in finals[1:])
+    with pytest.raises(ValueError, match="between 0"):
+        fissure.Scene.from_dict(SMALL, threads=5000)
+    with pytest.raises(ValueError, match="between 0"):
+        fissure.Scene.from_dict(SMALL).run_to_file("never.h5", threads=5000)

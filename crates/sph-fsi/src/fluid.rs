@@ -313,7 +313,13 @@ impl Stage for FluidStage {
                 drho
             })
             .collect();
-        let rho: Vec<f64> = data.density.par_iter().zip(rate.par_iter()).map(|(r, dr)| r + dr * ctx.dt).collect();
+        // with a tension cut-off, a density below the cut-off's is a separated fluid: it is held there
+        let rho_min = match self.params.tension {
+            Tension::Cutoff { p_min } => eos.density(p_min),
+            Tension::Allow => 0.0,
+        };
+        let rho: Vec<f64> =
+            data.density.par_iter().zip(rate.par_iter()).map(|(r, dr)| (r + dr * ctx.dt).max(rho_min)).collect();
         let pc: Vec<(f64, bool)> = rho.par_iter().map(|&r| self.clamp(eos.pressure(r))).collect();
         let clamps = pc.iter().filter(|(_, c)| *c).count() as u64;
         let pressure: Vec<f64> = pc.into_iter().map(|(p, _)| p).collect();

@@ -29,7 +29,7 @@ pub struct PyScene {
 
 impl PyScene {
     fn new(scene: Scene, threads: Option<usize>) -> PyResult<Self> {
-        let threads = threads.unwrap_or(scene.settings.threads);
+        let threads = check_threads(threads)?.unwrap_or(scene.settings.threads);
         let pool = if threads == 0 {
             None
         } else {
@@ -50,6 +50,18 @@ impl PyScene {
     fn scene_mut(&mut self) -> (&mut Scene, Option<&rayon::ThreadPool>) {
         let scene = self.inner.get_mut().unwrap_or_else(|p| p.into_inner());
         (scene, self.pool.as_ref())
+    }
+}
+
+/// The bound of `[simulation] threads`.
+const MAX_THREADS: usize = 4096;
+
+fn check_threads(threads: Option<usize>) -> PyResult<Option<usize>> {
+    match threads {
+        Some(t) if t > MAX_THREADS => {
+            Err(PyValueError::new_err(format!("threads must be between 0 (all cores) and {MAX_THREADS}, got {t}")))
+        }
+        t => Ok(t),
     }
 }
 
@@ -427,7 +439,7 @@ impl PyScene {
         threads: Option<usize>,
         progress: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let threads = threads.unwrap_or(self.threads);
+        let threads = check_threads(threads)?.unwrap_or(self.threads);
         let opts = RunOptions {
             output: path,
             threads: Some(threads),
