@@ -21,9 +21,9 @@ enum Command {
         /// Result file [default: <scenario stem>.h5 in the current directory]
         #[arg(short, long)]
         output: Option<PathBuf>,
-        /// Worker threads (0 = all cores); overrides [simulation] threads
-        #[arg(long)]
-        threads: Option<usize>,
+        /// Worker threads (0 = all cores, at most 4096); overrides [simulation] threads
+        #[arg(long, value_parser = clap::value_parser!(u16).range(0..=4096))]
+        threads: Option<u16>,
         /// No progress output, only errors and the summary
         #[arg(short, long)]
         quiet: bool,
@@ -59,7 +59,7 @@ where
                 PathBuf::from(stem).with_extension("h5")
             });
             let progress = if quiet { Progress::Quiet } else { Progress::Auto };
-            let opts = RunOptions { output, threads, progress };
+            let opts = RunOptions { output, threads: threads.map(usize::from), progress };
             match crate::run::run(&mut scene, &opts) {
                 Ok(summary) => {
                     println!("{summary}");

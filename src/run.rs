@@ -103,17 +103,23 @@ pub fn run(scene: &mut Scene, opts: &RunOptions) -> Result<RunSummary, RunError>
 }
 
 /// Output times k·interval (and the end time), as integer counts so they never drift.
-struct Clock {
-    interval: f64,
-    next: u64,
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Clock {
+    pub interval: f64,
+    pub next: u64,
 }
 
 impl Clock {
-    fn due(&self, end: f64) -> f64 {
+    /// A clock whose first output is due at t = 0.
+    pub fn new(interval: f64) -> Self {
+        Self { interval, next: 0 }
+    }
+    /// The next output time, never past `end`.
+    pub fn due(&self, end: f64) -> f64 {
         (self.next as f64 * self.interval).min(end)
     }
     /// Whether an output is due at `t` (within `tol`); if so, moves to the first time after `t`.
-    fn take(&mut self, t: f64, end: f64, tol: f64) -> bool {
+    pub fn take(&mut self, t: f64, end: f64, tol: f64) -> bool {
         if t + tol < self.due(end) {
             return false;
         }
@@ -150,8 +156,8 @@ fn run_in_pool(scene: &mut Scene, opts: &RunOptions, threads: usize) -> Result<R
     let end = scene.settings.end_time;
     let steps0 = scene.world.step;
     let mut tracker = EnergyTracker::default();
-    let mut frames = Clock { interval: scene.settings.output_interval, next: 0 };
-    let mut series = Clock { interval: scene.settings.series_interval, next: 0 };
+    let mut frames = Clock::new(scene.settings.output_interval);
+    let mut series = Clock::new(scene.settings.series_interval);
     let mut reporter = Reporter::new(opts.progress, end, scene.world.particle_count());
     let mut last_dt = 0.0;
 

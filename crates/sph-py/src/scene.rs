@@ -1,6 +1,7 @@
 //! `Scene` and `Body`: a loaded scenario driven from Python.
 
 use crate::errors::{dict_error, run_error, scenario_error, simulation_error};
+use fissure::run::Clock;
 use fissure::run::{Progress, RunOptions};
 use fissure::scene::Scene;
 use numpy::ndarray::Array2;
@@ -104,26 +105,6 @@ fn field_of<'py>(py: Python<'py>, scene: &Scene, body: usize, name: &str) -> PyR
         None => {
             let names: Vec<&str> = fields.iter().map(|(n, _)| *n).collect();
             Err(PyKeyError::new_err(format!("body `{}` has no field `{name}`; fields: {}", b.name, names.join(", "))))
-        }
-    }
-}
-
-/// Output times k·interval (integer counts, so they never drift), as the CLI's run driver keeps them.
-struct Clock {
-    interval: f64,
-    next: u64,
-}
-
-impl Clock {
-    fn due(&self, end: f64) -> f64 {
-        (self.next as f64 * self.interval).min(end)
-    }
-    fn take(&mut self, t: f64, end: f64, tol: f64) {
-        if t + tol < self.due(end) {
-            return;
-        }
-        while self.next as f64 * self.interval <= t + tol {
-            self.next += 1;
         }
     }
 }
@@ -382,16 +363,16 @@ impl PyScene {
                 Some(e) if !(e.is_finite() && e > 0.0) => {
                     return Err(PyValueError::new_err(format!("every must be a positive number of seconds, got {e}")))
                 }
-                Some(e) => (vec![Clock { interval: e, next: 0 }], 1e-9 * e),
+                Some(e) => (vec![Clock::new(e)], 1e-9 * e),
                 None => {
                     let (fo, so) = (s.settings.output_interval, s.settings.series_interval);
-                    (vec![Clock { interval: fo, next: 0 }, Clock { interval: so, next: 0 }], 1e-9 * fo.min(so))
+                    (vec![Clock::new(fo), Clock::new(so)], 1e-9 * fo.min(so))
                 }
             };
             (t0, clocks, until, tol)
         };
         for c in &mut clocks {
-            c.take(t0, until, tol);
+            let _ = c.take(t0, until, tol);
         }
         let mut steps = 0u64;
         loop {
@@ -417,7 +398,7 @@ impl PyScene {
             }
             let t = slf.try_borrow().map_err(busy)?.lock().time();
             for c in &mut clocks {
-                c.take(t, until, tol);
+                let _ = c.take(t, until, tol);
             }
             if let Some(cb) = &callback {
                 let r = cb.call1((slf,))?;
