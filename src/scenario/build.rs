@@ -568,7 +568,7 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
         body.smoothing_length = settings.smoothing_ratio * spacing;
         body.fixed = bs.fixed || kind == BodyKind::Wall;
         if let Some(normal) = normals {
-            body.data = Some(Box::new(WallData { normal }));
+            body.data = Some(Box::new(WallData::new(normal)));
         }
         let id = world.bodies.len();
         let fluid_keys = [

@@ -65,15 +65,24 @@ impl BodyData for FluidData {
     }
 }
 
-/// A wall body's own field: the unit normal pointing into the fluid side (zero where unknown).
+/// A wall body's own fields: the unit normal pointing into the fluid side (zero where unknown), and the
+/// pressure the fluid extrapolates onto each wall particle (what a pressure sensor in the wall reads).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct WallData {
     pub normal: Vec<Vec3>,
+    pub pressure: Vec<f64>,
+}
+
+impl WallData {
+    pub fn new(normal: Vec<Vec3>) -> Self {
+        let n = normal.len();
+        Self { normal, pressure: vec![0.0; n] }
+    }
 }
 
 impl BodyData for WallData {
     fn fields(&self) -> Vec<(&'static str, FieldRef<'_>)> {
-        vec![("normal", FieldRef::Vector(&self.normal))]
+        vec![("normal", FieldRef::Vector(&self.normal)), ("pressure", FieldRef::Scalar(&self.pressure))]
     }
     fn as_any(&self) -> &dyn Any {
         self
@@ -210,9 +219,9 @@ impl Stage for FluidStage {
         &self.name
     }
     fn access(&self) -> Access {
-        let mut reads = vec![self.fluid];
-        reads.extend(&self.walls);
-        Access { reads, writes: vec![self.fluid] }
+        let mut bodies = vec![self.fluid];
+        bodies.extend(&self.walls);
+        Access { reads: bodies.clone(), writes: bodies }
     }
     fn needs_neighbours(&self) -> bool {
         true
@@ -396,6 +405,14 @@ impl Stage for FluidStage {
             self.wall_rho[k] = s.1;
             self.wall_v[k] = s.2;
             self.wall_vc[k] = s.4;
+        }
+        let mut first = 0;
+        for &wb in &self.walls {
+            let n = world.bodies[wb].particles.len();
+            if let Some(d) = world.bodies[wb].data_mut::<WallData>() {
+                d.pressure.copy_from_slice(&self.wall_p[first..first + n]);
+            }
+            first += n;
         }
         let name = world.bodies[self.fluid].name.clone();
         if let Some(i) = rho.par_iter().position_first(|r| !(r.is_finite() && *r > 0.0)) {
