@@ -248,7 +248,7 @@ def assemble():
              "is rerun). Wall times are on the 2-core development machine, 2 threads, with other work running beside "
              "the study: compare them within a table, not across runs. Coarse versions of each case run in the test "
              "suite (`tests/fluid.rs`).\n"]
-    for name in CASES:
+    for name in list(CASES) + ["notes"]:   # notes.md: hand-written findings, with their commands
         frag = DOC / f"{name}.md"
         if frag.exists():
             parts.append(frag.read_text().replace("](", "](validation/"))
