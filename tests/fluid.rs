@@ -197,3 +197,20 @@ fn orifice_discharge_coefficient_is_physical_and_mass_is_conserved() {
     let cd = slope / (0.04 * (2.0 * 9.81 * h).sqrt());
     assert!((0.5..=1.0).contains(&cd), "Cd = {cd:.3}");
 }
+
+#[test]
+fn a_fixed_step_beyond_the_acoustic_limit_is_refused() {
+    let text = scenario(
+        "acoustic_pulse_2d",
+        &[("spacing = 0.005", "spacing = 0.01"), ("series_interval = 2e-6", "series_interval = 2e-6\ndt = 1e-5")],
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = scene(&text);
+    let opts = fissure::run::RunOptions {
+        output: dir.path().join("bad.h5"),
+        threads: None,
+        progress: fissure::run::Progress::Quiet,
+    };
+    let msg = fissure::run::run(&mut s, &opts).expect_err("Δt = 1e-5 s is above h/c0 = 8.8e-6 s").to_string();
+    assert!(msg.contains("exceeds the stable limit") && msg.contains("acoustic, body water"), "{msg}");
+}
