@@ -57,10 +57,14 @@ impl Scene {
         self.schedule.init(&mut self.world)
     }
 
-    /// One step of the policy's size, but never past `until`. Returns the step taken.
+    /// One step of the policy's size, but never past `until`. Returns the step taken (0 when `until` is not
+    /// ahead: nothing is done).
     pub fn step_until(&mut self, until: f64) -> Result<f64, SimError> {
-        let (stable, _) = self.schedule.next_dt(&self.world)?;
         let remaining = until - self.world.time;
+        if remaining.is_nan() || remaining <= 0.0 {
+            return Ok(0.0);
+        }
+        let (stable, _) = self.schedule.next_dt(&self.world)?;
         // split what is left before `until` into equal steps no longer than the stable one
         let n = (remaining / stable - 1e-9).ceil().max(1.0);
         let dt = if remaining <= stable { remaining } else { remaining / n };

@@ -214,3 +214,30 @@ fn a_fixed_step_beyond_the_acoustic_limit_is_refused() {
     let msg = fissure::run::run(&mut s, &opts).expect_err("Δt = 1e-5 s is above h/c0 = 8.8e-6 s").to_string();
     assert!(msg.contains("exceeds the stable limit") && msg.contains("acoustic, body water"), "{msg}");
 }
+
+#[test]
+fn three_d_dam_break_runs_and_no_particle_leaks_through_a_wall() {
+    // replaces every occurrence: both bodies coarsen; the floor band of the front probe widens to one spacing
+    let text = scenario(
+        "dam_break_3d",
+        &[
+            ("spacing = 0.01", "spacing = 0.02"),
+            ("end_time = 0.3", "end_time = 0.25"),
+            ("2.0, 0.01] }", "2.0, 0.02] }"),
+        ],
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = scene(&text);
+    run(&mut s, dir.path(), "db3", None);
+    let front = read_series(&dir.path().join("db3.h5"), "front");
+    // the surge reaches the far wall (x = 0.4 m) before 0.25 s: shallow water would take 0.3 / (2 sqrt(g 0.2)) = 0.11 s
+    assert!(front.last().unwrap()[1] > 0.35, "front at {:.3} m", front.last().unwrap()[1]);
+    // Particles may sink a fraction of a spacing into the wall layers in impacts (up to 1.3 spacings were
+    // measured at finer resolutions, docs/validation.md); none may get through the 3-layer wall: 2 spacings
+    // inside it is already a leak.
+    let leak = 2.0 * 0.02;
+    for p in &s.world.bodies[0].particles.position {
+        let inside = p.x > -leak && p.x < 0.4 + leak && p.y > -leak && p.y < 0.1 + leak && p.z > -leak;
+        assert!(inside, "fluid particle through the tank wall at {p:?}");
+    }
+}
