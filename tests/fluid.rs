@@ -206,12 +206,7 @@ fn a_fixed_step_beyond_the_acoustic_limit_is_refused() {
     );
     let dir = tempfile::tempdir().unwrap();
     let mut s = scene(&text);
-    let opts = fissure::run::RunOptions {
-        output: dir.path().join("bad.h5"),
-        threads: None,
-        progress: fissure::run::Progress::Quiet,
-    };
-    let msg = fissure::run::run(&mut s, &opts).expect_err("Δt = 1e-5 s is above h/c0 = 8.8e-6 s").to_string();
+    let msg = try_run(&mut s, dir.path(), "bad", None).expect_err("Δt = 1e-5 s is above h/c0 = 8.8e-6 s").to_string();
     assert!(msg.contains("exceeds the stable limit") && msg.contains("acoustic, body water"), "{msg}");
 }
 

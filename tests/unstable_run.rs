@@ -2,6 +2,7 @@
 //! readable result file marked as failed with every frame written before the failure.
 
 mod common;
+use common::try_run;
 
 #[test]
 fn overflow_stops_the_run_with_a_located_error_and_valid_output() {
@@ -39,12 +40,7 @@ ramp_time = 100.0
 "#;
     let dir = tempfile::tempdir().unwrap();
     let mut s = common::scene(text);
-    let opts = fissure::run::RunOptions {
-        output: dir.path().join("wild.h5"),
-        threads: None,
-        progress: fissure::run::Progress::Quiet,
-    };
-    let err = fissure::run::run(&mut s, &opts).expect_err("the run must fail");
+    let err = try_run(&mut s, dir.path(), "wild", None).expect_err("the run must fail");
     let msg = err.to_string();
     assert!(msg.contains("non-finite"), "{msg}");
     // two particles share the force, mass 1e-3 kg each: the acceleration overflows once t/100 reaches 3.6e-3

@@ -9,18 +9,28 @@ pub fn scene(text: &str) -> fissure::scene::Scene {
 }
 
 /// Runs a scene quietly into `dir/name.h5`.
+pub fn try_run(
+    scene: &mut fissure::scene::Scene,
+    dir: &Path,
+    name: &str,
+    threads: Option<usize>,
+) -> Result<fissure::run::RunSummary, fissure::run::RunError> {
+    let opts = fissure::run::RunOptions {
+        output: dir.join(format!("{name}.h5")),
+        threads,
+        progress: fissure::run::Progress::Quiet,
+    };
+    fissure::run::run(scene, &opts)
+}
+
+/// [`try_run`] that must succeed.
 pub fn run(
     scene: &mut fissure::scene::Scene,
     dir: &Path,
     name: &str,
     threads: Option<usize>,
 ) -> fissure::run::RunSummary {
-    let opts = fissure::run::RunOptions {
-        output: dir.join(format!("{name}.h5")),
-        threads,
-        progress: fissure::run::Progress::Quiet,
-    };
-    fissure::run::run(scene, &opts).unwrap_or_else(|e| panic!("{e}"))
+    try_run(scene, dir, name, threads).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// A 2-D dataset as rows.
