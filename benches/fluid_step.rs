@@ -1,0 +1,66 @@
+//! One fluid step (continuity, wall extrapolation, momentum, grid rebuild, integration) of a 3-D water
+//! block resting in a container, at several particle counts, on 1 and 2 threads. Throughput is particles per
+//! second (fluid + walls), i.e. particle-steps per second.
+//! `FISSURE_BENCH_SIZES=10000,100000` picks the approximate fluid particle counts (default 10⁴ and 10⁵).
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use std::path::Path;
+
+/// A cube of water of about `n` particles in a closed container with 3 wall layers.
+fn scenario(n: usize) -> String {
+    let side = (n as f64).cbrt().round();
+    let dx = 1.0 / side;
+    format!(
+        r#"
+[simulation]
+end_time = 100.0
+output_interval = 100.0
+gravity = [0.0, 0.0, -9.81]
+
+[[material]]
+name = "water"
+density = 1000.0
+sound_speed = 40.0
+
+[[body]]
+name = "water"
+kind = "fluid"
+material = "water"
+spacing = {dx}
+shape = {{ type = "box", min = [0.0, 0.0, 0.0], max = [1.0, 1.0, 1.0] }}
+hydrostatic = true
+
+[[body]]
+name = "tank"
+kind = "wall"
+spacing = {dx}
+shape = {{ type = "container", min = [0.0, 0.0, 0.0], max = [1.0, 1.0, 1.2], open = ["+z"] }}
+"#
+    )
+}
+
+fn bench(c: &mut Criterion) {
+    let sizes: Vec<usize> = std::env::var("FISSURE_BENCH_SIZES")
+        .ok()
+        .map(|s| s.split(',').filter_map(|x| x.trim().parse().ok()).collect())
+        .unwrap_or_else(|| vec![10_000, 100_000]);
+    for &n in &sizes {
+        let text = scenario(n);
+        let mut group = c.benchmark_group(format!("fluid_step/{n}"));
+        group.sample_size(10);
+        for threads in [1usize, 2] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let mut scene = fissure::scenario::load_str(&text, Path::new("bench.toml")).unwrap();
+            pool.install(|| scene.init()).unwrap();
+            let particles = scene.world.particle_count();
+            group.throughput(Throughput::Elements(particles as u64));
+            group.bench_function(BenchmarkId::new("step", threads), |b| {
+                b.iter(|| pool.install(|| scene.step()).unwrap())
+            });
+        }
+        group.finish();
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
