@@ -175,7 +175,6 @@ pub fn key_path_at(src: &str, offset: usize) -> String {
             if line_has_offset || offset >= end {
                 last_key_line = Some((pos, &line[..eq]));
             }
-            let _ = eq;
         }
         if line_has_offset {
             let mut path = table.clone();
@@ -220,7 +219,6 @@ fn top_level_eq(line: &str) -> Option<usize> {
 /// Keys of the inline tables enclosing byte `col` of `value`.
 fn inline_keys(value: &str, col: usize) -> Vec<String> {
     let mut stack: Vec<Option<String>> = Vec::new();
-    let mut current_key = String::new();
     let mut token = String::new();
     let mut in_str = false;
     for (i, c) in value.char_indices() {
@@ -243,9 +241,8 @@ fn inline_keys(value: &str, col: usize) -> Vec<String> {
                 token.clear();
             }
             '=' => {
-                current_key = clean_key(&token);
                 if let Some(top) = stack.last_mut() {
-                    *top = Some(current_key.clone());
+                    *top = Some(clean_key(&token));
                 }
                 token.clear();
             }
@@ -258,7 +255,6 @@ fn inline_keys(value: &str, col: usize) -> Vec<String> {
             _ => token.push(c),
         }
     }
-    let _ = current_key;
     let pending = clean_key(&token);
     let at_key = matches!(stack.last(), Some(None)) && !pending.is_empty();
     let mut keys: Vec<String> = stack.into_iter().flatten().collect();

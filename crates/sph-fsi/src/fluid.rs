@@ -123,7 +123,6 @@ pub struct FluidStage {
     wall_vc: Vec<Vec3>,
     wall_p: Vec<f64>,
     wall_rho: Vec<f64>,
-    wall_v: Vec<Vec3>,
     dissipated: f64,
     tension_clamps: u64,
     outflow_mass: f64,
@@ -144,7 +143,6 @@ impl FluidStage {
             wall_vc: Vec::new(),
             wall_p: Vec::new(),
             wall_rho: Vec::new(),
-            wall_v: Vec::new(),
             dissipated: 0.0,
             tension_clamps: 0,
             outflow_mass: 0.0,
@@ -246,7 +244,6 @@ impl Stage for FluidStage {
         self.wall_vc = vec![Vec3::zeros(); n];
         self.wall_p = vec![0.0; n];
         self.wall_rho = vec![self.params.eos.rho0; n];
-        self.wall_v = vec![Vec3::zeros(); n];
         let order = world.grid_bodies.clone();
         if order.first() != Some(&self.fluid) || order[1..] != self.walls[..] {
             return Err(SimError::Stage {
@@ -403,7 +400,6 @@ impl Stage for FluidStage {
         for (k, s) in wall_state.iter().enumerate() {
             self.wall_p[k] = s.0;
             self.wall_rho[k] = s.1;
-            self.wall_v[k] = s.2;
             self.wall_vc[k] = s.4;
         }
         let mut first = 0;
