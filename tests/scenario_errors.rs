@@ -117,9 +117,16 @@ fn absurd_resolution_is_refused_before_allocating() {
 
 #[test]
 fn unimplemented_kind_says_so() {
-    let (msg, _, _, key) = broken("kind = \"particles\"", "kind = \"shell\"");
+    let (msg, _, _, key) = broken("kind = \"particles\"", "kind = \"solid\"");
     assert_eq!(key, "body[0].kind");
     assert!(msg.contains("not available in this version"), "{msg}");
+}
+
+#[test]
+fn shell_without_its_table_is_refused() {
+    let (msg, _, _, key) = broken("kind = \"particles\"", "kind = \"shell\"");
+    assert!(key.starts_with("body[0]"), "{key}: {msg}");
+    assert!(msg.contains("[body.shell]") || msg.contains("young"), "{msg}");
 }
 
 #[test]

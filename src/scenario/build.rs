@@ -19,6 +19,8 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 use toml::Spanned;
 
+mod shell;
+
 /// Resolution presets: a multiplier on every body's spacing. Provisional (resolution only) until the
 /// speed/accuracy study defines them from measurements.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -64,7 +66,7 @@ pub struct Settings {
 }
 
 /// Bodies kinds this version can simulate.
-const IMPLEMENTED_KINDS: &[BodyKind] = &[BodyKind::Particles, BodyKind::Fluid, BodyKind::Wall];
+const IMPLEMENTED_KINDS: &[BodyKind] = &[BodyKind::Particles, BodyKind::Fluid, BodyKind::Wall, BodyKind::Shell];
 
 struct Checker<'a> {
     diags: Vec<Diagnostic>,
@@ -266,6 +268,28 @@ fn settings(c: &mut Checker, s: &Spanned<SimulationSpec>) -> Option<Settings> {
     })
 }
 
+/// The keys of a shape table that are present, with their spans.
+fn shape_keys(spec: &ShapeSpec) -> [(&'static str, Option<Range<usize>>); 16] {
+    [
+        ("min", spec.min.as_ref().map(|v| v.span())),
+        ("max", spec.max.as_ref().map(|v| v.span())),
+        ("center", spec.center.as_ref().map(|v| v.span())),
+        ("radius", spec.radius.as_ref().map(|v| v.span())),
+        ("axis", spec.axis.as_ref().map(|v| v.span())),
+        ("length", spec.length.as_ref().map(|v| v.span())),
+        ("position", spec.position.as_ref().map(|v| v.span())),
+        ("path", spec.path.as_ref().map(|v| v.span())),
+        ("layers", spec.layers.as_ref().map(|v| v.span())),
+        ("open", spec.open.as_ref().map(|v| v.span())),
+        ("corner", spec.corner.as_ref().map(|v| v.span())),
+        ("edges", spec.edges.as_ref().map(|v| v.span())),
+        ("width", spec.width.as_ref().map(|v| v.span())),
+        ("twist", spec.twist.as_ref().map(|v| v.span())),
+        ("sector", spec.sector.as_ref().map(|v| v.span())),
+        ("caps", spec.caps.as_ref().map(|v| v.span())),
+    ]
+}
+
 fn shape(c: &mut Checker, s: &Spanned<ShapeSpec>) -> Option<Shape> {
     let spec = s.get_ref();
     let kind = c.one_of(&spec.kind, SHAPE_TYPES, "shape type")?;
@@ -284,18 +308,7 @@ fn shape(c: &mut Checker, s: &Spanned<ShapeSpec>) -> Option<Shape> {
         "container" => &["min", "max", "layers", "open"],
         _ => &["path"],
     };
-    let present = [
-        ("min", spec.min.as_ref().map(|v| v.span())),
-        ("max", spec.max.as_ref().map(|v| v.span())),
-        ("center", spec.center.as_ref().map(|v| v.span())),
-        ("radius", spec.radius.as_ref().map(|v| v.span())),
-        ("axis", spec.axis.as_ref().map(|v| v.span())),
-        ("length", spec.length.as_ref().map(|v| v.span())),
-        ("position", spec.position.as_ref().map(|v| v.span())),
-        ("path", spec.path.as_ref().map(|v| v.span())),
-        ("layers", spec.layers.as_ref().map(|v| v.span())),
-        ("open", spec.open.as_ref().map(|v| v.span())),
-    ];
+    let present = shape_keys(spec);
     for (key, sp) in present {
         if let Some(sp) = sp {
             if !used.contains(&key) {
@@ -417,6 +430,27 @@ fn fix_mask(c: &mut Checker, fix: &Spanned<Vec<Spanned<String>>>) -> Option<[boo
     Some(mask)
 }
 
+/// A load's time ramp from its `ramp` and `ramp_time` keys (a step when absent).
+fn ramp(c: &mut Checker, ramp: &Option<Spanned<String>>, ramp_time: &Option<Spanned<f64>>) -> Option<Ramp> {
+    match ramp.as_ref().map(|r| c.one_of(r, &["step", "linear", "smooth"], "ramp")) {
+        None | Some(Some("step")) => Some(Ramp::Step),
+        Some(None) => None,
+        Some(Some(shape)) => match ramp_time {
+            None => {
+                c.err(format!("a `{shape}` ramp needs `ramp_time`"), ramp.as_ref().and_then(span));
+                None
+            }
+            Some(t) => c.positive(t, "ramp_time").map(|duration| {
+                if shape == "linear" {
+                    Ramp::Linear { duration }
+                } else {
+                    Ramp::Smooth { duration }
+                }
+            }),
+        },
+    }
+}
+
 fn select(positions: &[Vec3], region: Option<(Vec3, Vec3)>, dim: usize) -> Selection {
     match region {
         None => Selection::All,
@@ -462,6 +496,7 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
     let mut world = World::new(dim);
     let mut stages_bc: Vec<Box<dyn Stage>> = Vec::new();
     let mut fluids: Vec<(usize, FluidParams, &BodySpec)> = Vec::new();
+    let mut shells: Vec<shell::ShellBuild> = Vec::new();
     let no_mat = no_material();
     let mut total = 0usize;
     for b in &spec.body {
@@ -481,7 +516,7 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
                 c.err_help(
                     format!("body kind `{}` is not available in this version of fissure", k.name()),
                     span(&bs.kind),
-                    "available kinds: particles, fluid, wall",
+                    "available kinds: particles, fluid, wall, shell",
                 );
             }
         }
@@ -510,6 +545,29 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
             }
         };
         let spacing = c.positive(&bs.spacing, "spacing").map(|s| s * settings.quality.spacing_factor());
+        if kind == Some(BodyKind::Shell) || bs.shell.is_some() {
+            if let (Some(BodyKind::Shell), Some(density), Some(spacing), Ok((_, mspec))) =
+                (kind, density, spacing, material)
+            {
+                if let Some((body, build)) = shell::body(
+                    &mut c,
+                    b,
+                    mspec,
+                    density,
+                    spacing,
+                    world.bodies.len(),
+                    dim,
+                    settings.max_particles.saturating_sub(total),
+                ) {
+                    total += body.particles.len();
+                    world.bodies.push(body);
+                    shells.push(build);
+                }
+            } else if kind.is_some() && kind != Some(BodyKind::Shell) {
+                c.err("a `[body.shell]` table belongs to shell bodies only", bs.shell.as_ref().and_then(span));
+            }
+            continue;
+        }
         let shape = shape(&mut c, &bs.shape);
         let velocity = match &bs.velocity {
             Some(v) => c.vector(v, "velocity"),
@@ -638,29 +696,32 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
     if settings.gravity.norm() > 0.0 && !moving.is_empty() {
         stages.push(Box::new(Gravity::new(settings.gravity, moving.clone())));
     }
+    for sb in &shells {
+        shell::internal_stage(&mut c, &world, sb, &mut stages);
+    }
     for (k, l) in spec.load.iter().enumerate() {
         let ls = l.get_ref();
         let body = body_ref(&mut c, &world, &ls.body);
-        let kind = c.one_of(&ls.kind, &["acceleration", "force"], "load kind");
-        let value = c.vector(&ls.value, "value");
-        let region = ls.region.as_ref().and_then(|r| c.region(r));
-        let ramp = match ls.ramp.as_ref().map(|r| c.one_of(r, &["step", "linear", "smooth"], "ramp")) {
-            None | Some(Some("step")) => Some(Ramp::Step),
-            Some(None) => None,
-            Some(Some(shape)) => match &ls.ramp_time {
-                None => {
-                    c.err(format!("a `{shape}` ramp needs `ramp_time`"), ls.ramp.as_ref().and_then(span));
-                    None
+        let kind = c.one_of(&ls.kind, &["acceleration", "force", "moment", "pressure"], "load kind");
+        let on_shell = body.is_some_and(|b| world.bodies[b].kind == BodyKind::Shell);
+        if matches!(kind, Some("moment" | "pressure")) || (on_shell && kind == Some("force")) {
+            if let Some(body) = body {
+                if let Some(stage) = shell::load(&mut c, &world, body, ls, k) {
+                    stages.push(stage);
                 }
-                Some(t) => c.positive(t, "ramp_time").map(|duration| {
-                    if shape == "linear" {
-                        Ramp::Linear { duration }
-                    } else {
-                        Ramp::Smooth { duration }
-                    }
-                }),
-            },
+            }
+            continue;
+        }
+        let Some(value) = &ls.value else {
+            c.err("a load needs `value`", span(l));
+            continue;
         };
+        if let Some(p) = &ls.pressure {
+            c.err("`pressure` belongs to loads of kind \"pressure\"", span(p));
+        }
+        let value = c.vector(value, "value");
+        let region = ls.region.as_ref().and_then(|r| c.region(r));
+        let ramp = ramp(&mut c, &ls.ramp, &ls.ramp_time);
         let (Some(body), Some(kind), Some(value), Some(ramp)) = (body, kind, value, ramp) else {
             continue;
         };
@@ -739,6 +800,9 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
             walls.iter().map(|&w| world.bodies[w].smoothing_length).fold(world.bodies[id].smoothing_length, f64::max);
         let name = format!("fluid:{}", world.bodies[id].name);
         stages.push(Box::new(FluidStage::new(id, walls, params, kernel, h, name)));
+    }
+    for sb in shells {
+        shell::support_stages(&mut c, &world, sb, &mut stages);
     }
     stages.extend(stages_bc);
 
@@ -910,6 +974,9 @@ fn no_material() -> MaterialSpec {
         alpha: None,
         beta: None,
         density_diffusion: None,
+        young: None,
+        poisson: None,
+        shear_factor: None,
     }
 }
 

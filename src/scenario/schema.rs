@@ -69,6 +69,10 @@ pub struct MaterialSpec {
     pub alpha: Option<Spanned<f64>>,
     pub beta: Option<Spanned<f64>>,
     pub density_diffusion: Option<Spanned<f64>>,
+    // solid and shell properties
+    pub young: Option<Spanned<f64>>,
+    pub poisson: Option<Spanned<f64>>,
+    pub shear_factor: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -91,6 +95,25 @@ pub struct BodySpec {
     pub boundary: Vec<Spanned<BoundarySpec>>,
     #[serde(default)]
     pub initial: Vec<Spanned<InitialSpec>>,
+    // shell bodies
+    pub shell: Option<Spanned<ShellSpec>>,
+}
+
+/// The `[body.shell]` table of a shell body.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShellSpec {
+    pub thickness: Spanned<f64>,
+    pub stress_points: Option<Spanned<bool>>,
+    pub smoothing_ratio: Option<Spanned<f64>>,
+    pub alpha: Option<Spanned<f64>>,
+    pub beta: Option<Spanned<f64>>,
+    pub rotary_inertia: Option<Spanned<String>>,
+    pub rotary_inertia_scale: Option<Spanned<f64>>,
+    pub shear_stabilisation: Option<Spanned<f64>>,
+    pub relaxation: Option<Spanned<String>>,
+    pub relaxation_coefficient: Option<Spanned<f64>>,
+    pub relaxation_masses: Option<Spanned<bool>>,
 }
 
 /// One shape generator. Which keys are required depends on `type` (checked after parsing).
@@ -109,6 +132,13 @@ pub struct ShapeSpec {
     pub path: Option<Spanned<String>>,
     pub layers: Option<Spanned<i64>>,
     pub open: Option<Spanned<Vec<Spanned<String>>>>,
+    // shell surfaces
+    pub corner: Option<Numbers>,
+    pub edges: Option<Spanned<Vec<Numbers>>>,
+    pub width: Option<Spanned<f64>>,
+    pub twist: Option<Spanned<f64>>,
+    pub sector: Option<Numbers>,
+    pub caps: Option<Spanned<bool>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -132,6 +162,9 @@ pub struct BoundarySpec {
     pub region: Option<Spanned<RegionSpec>>,
     pub fix: Spanned<Vec<Spanned<String>>>,
     pub velocity: Option<Numbers>,
+    pub displacement: Option<Numbers>,
+    pub ramp: Option<Spanned<String>>,
+    pub ramp_time: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -150,7 +183,8 @@ pub struct LoadSpec {
     pub name: Option<Spanned<String>>,
     pub body: Spanned<String>,
     pub kind: Spanned<String>,
-    pub value: Numbers,
+    pub value: Option<Numbers>,
+    pub pressure: Option<Spanned<f64>>,
     pub region: Option<Spanned<RegionSpec>>,
     pub ramp: Option<Spanned<String>>,
     pub ramp_time: Option<Spanned<f64>>,

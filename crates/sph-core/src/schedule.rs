@@ -199,7 +199,7 @@ impl Schedule {
             share += s.energy(world);
         }
         Energies {
-            kinetic: world.kinetic_energy(),
+            kinetic: world.kinetic_energy() + share.kinetic,
             internal: share.internal,
             dissipated: share.dissipated,
             external_work: share.external_work,

@@ -38,6 +38,8 @@ pub struct StepLimit {
 /// A stage's share of the energy balance, cumulative since t = 0.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct EnergyShare {
+    /// Kinetic energy of degrees of freedom the schedule does not integrate (a shell's rotations).
+    pub kinetic: f64,
     /// Stored energy (strain, compression, potential of internal springs).
     pub internal: f64,
     /// Energy removed irreversibly (viscosity, inelastic contact, plastic work).
@@ -48,6 +50,7 @@ pub struct EnergyShare {
 
 impl std::ops::AddAssign for EnergyShare {
     fn add_assign(&mut self, o: Self) {
+        self.kinetic += o.kinetic;
         self.internal += o.internal;
         self.dissipated += o.dissipated;
         self.external_work += o.external_work;

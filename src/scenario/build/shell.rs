@@ -1,0 +1,536 @@
+//! Shell bodies from a scenario: the surface generators of `shape`, the `[body.shell]` table, supports
+//! (`[[body.boundary]]` with rotation components), and the shell-only loads (`moment`, `pressure`).
+
+use super::*;
+use sph_shell::mesh::ShellMesh;
+use sph_shell::shell::{shell_body, Relaxation, RotaryInertia, ShellMaterial, ShellParams};
+use sph_shell::{ShellPointLoad, ShellPressure, ShellRelaxation, ShellStage, ShellSupport};
+use std::f64::consts::PI;
+
+/// Shape types of shell bodies.
+pub(super) const SHELL_SHAPES: &[&str] = &["rectangle", "twisted_strip", "cylinder", "sphere", "hemisphere", "file"];
+
+/// What is left to schedule for one shell body once every body exists.
+pub(super) struct ShellBuild {
+    id: usize,
+    params: ShellParams,
+    relaxation: Option<Relaxation>,
+    supports: Vec<ShellSupport>,
+    /// Where the body was declared (for errors found when its stages are built).
+    at: Option<Range<usize>>,
+}
+
+fn axis_index(c: &mut Checker, a: &Spanned<String>) -> Option<usize> {
+    c.one_of(a, &["x", "y", "z"], "axis").map(|a| match a {
+        "x" => 0,
+        "y" => 1,
+        _ => 2,
+    })
+}
+
+/// The surface of a shell body.
+fn mesh(c: &mut Checker, s: &Spanned<ShapeSpec>, spacing: f64, max_particles: usize) -> Option<ShellMesh> {
+    let spec = s.get_ref();
+    let kind = c.one_of(&spec.kind, SHELL_SHAPES, "shell shape type")?;
+    let used: &[&str] = match kind {
+        "rectangle" => &["corner", "edges"],
+        "twisted_strip" => &["length", "width", "twist"],
+        "cylinder" => &["center", "radius", "axis", "length", "sector", "caps"],
+        "sphere" => &["center", "radius"],
+        "hemisphere" => &["center", "radius", "axis"],
+        _ => &["path"],
+    };
+    let present = shape_keys(spec);
+    let mut missing = false;
+    for (key, sp) in &present {
+        if sp.is_some() && !used.contains(key) {
+            c.err(format!("shell shape type `{kind}` does not use `{key}`"), sp.clone());
+        }
+    }
+    let optional = ["sector", "caps", "axis"];
+    for key in used {
+        let has = present.iter().any(|(k, sp)| k == key && sp.is_some());
+        if !has && !(optional.contains(key) && kind != "hemisphere") {
+            c.err(format!("shell shape type `{kind}` needs the key `{key}`"), span(s));
+            missing = true;
+        }
+    }
+    if missing {
+        return None;
+    }
+    // refuse absurd resolutions before allocating: area / spacing²
+    let num = |v: &Option<Spanned<f64>>| v.as_ref().map(|x| x.get_ref().abs()).unwrap_or(0.0);
+    let area = match kind {
+        "rectangle" => spec.edges.as_ref().map_or(0.0, |e| {
+            let v: Vec<Vec3> = e
+                .get_ref()
+                .iter()
+                .map(|n| {
+                    let x = n.get_ref();
+                    Vec3::new(*x.first().unwrap_or(&0.0), *x.get(1).unwrap_or(&0.0), *x.get(2).unwrap_or(&0.0))
+                })
+                .collect();
+            if v.len() == 2 {
+                v[0].cross(&v[1]).norm()
+            } else {
+                0.0
+            }
+        }),
+        "twisted_strip" => num(&spec.length) * num(&spec.width),
+        "cylinder" => 2.0 * PI * num(&spec.radius) * (num(&spec.length) + num(&spec.radius)),
+        "sphere" => 4.0 * PI * num(&spec.radius).powi(2),
+        "hemisphere" => 2.0 * PI * num(&spec.radius).powi(2),
+        _ => 0.0,
+    };
+    let estimate = area / (spacing * spacing);
+    if estimate > max_particles as f64 {
+        c.err_help(
+            format!(
+                "this spacing would generate about {estimate:.2e} particles, beyond max_particles = {max_particles}"
+            ),
+            span(s),
+            "raise the spacing, or raise [simulation] max_particles if the machine has the memory",
+        );
+        return None;
+    }
+    let result = match kind {
+        "rectangle" => {
+            let corner = c.vector(spec.corner.as_ref()?, "corner");
+            let edges = spec.edges.as_ref()?;
+            if edges.get_ref().len() != 2 {
+                c.err("`edges` needs two edge vectors, e.g. [[1, 0, 0], [0, 1, 0]]", span(edges));
+                return None;
+            }
+            let u = c.vector(&edges.get_ref()[0], "edge");
+            let v = c.vector(&edges.get_ref()[1], "edge");
+            ShellMesh::rectangle(corner?, u?, v?, spacing)
+        }
+        "twisted_strip" => {
+            let length = c.positive(spec.length.as_ref()?, "length");
+            let width = c.positive(spec.width.as_ref()?, "width");
+            let twist = *spec.twist.as_ref()?.get_ref();
+            ShellMesh::twisted_strip(length?, width?, twist.to_radians(), spacing)
+        }
+        "cylinder" => {
+            let center = c.vector(spec.center.as_ref()?, "center");
+            let radius = c.positive(spec.radius.as_ref()?, "radius");
+            let length = c.positive(spec.length.as_ref()?, "length");
+            let axis = match &spec.axis {
+                Some(a) => axis_index(c, a),
+                None => Some(2),
+            };
+            let sector = match &spec.sector {
+                None => Some((0.0, 2.0 * PI)),
+                Some(v) => {
+                    let xs = v.get_ref();
+                    if xs.len() != 2 || !(xs[1] > xs[0]) || xs[1] - xs[0] > 360.0 {
+                        c.err("`sector` is [start, end] in degrees, with 0 < end − start ≤ 360", span(v));
+                        None
+                    } else {
+                        Some((xs[0].to_radians(), xs[1].to_radians()))
+                    }
+                }
+            };
+            let caps = spec.caps.as_ref().is_some_and(|v| *v.get_ref());
+            let (center, radius, length, axis, sector) = (center?, radius?, length?, axis?, sector?);
+            if caps && (sector.1 - sector.0 - 2.0 * PI).abs() > 1e-9 {
+                c.err("`caps` closes a full cylinder only (no `sector`)", spec.caps.as_ref().and_then(span));
+                return None;
+            }
+            if caps {
+                let n1 = ((radius / spacing).round() as usize).max(1);
+                let n2 = ((length / spacing).round() as usize).max(1);
+                let rings = 2 * n1 + n2;
+                let r2 = std::f64::consts::FRAC_1_SQRT_2;
+                ShellMesh::revolution(center, axis, sector, rings, spacing, move |s| {
+                    let k = (s * rings as f64).round() as usize;
+                    if k < n1 {
+                        (radius * k as f64 / n1 as f64, 0.0, 0.0, -1.0)
+                    } else if k == n1 {
+                        (radius, 0.0, r2, -r2)
+                    } else if k < n1 + n2 {
+                        (radius, length * (k - n1) as f64 / n2 as f64, 1.0, 0.0)
+                    } else if k == n1 + n2 {
+                        (radius, length, r2, r2)
+                    } else {
+                        (radius * (rings - k) as f64 / n1 as f64, length, 0.0, 1.0)
+                    }
+                })
+            } else {
+                let rings = ((length / spacing).round() as usize).max(1);
+                ShellMesh::revolution(center, axis, sector, rings, spacing, move |s| (radius, length * s, 1.0, 0.0))
+            }
+        }
+        "sphere" => {
+            let center = c.vector(spec.center.as_ref()?, "center");
+            let radius = c.positive(spec.radius.as_ref()?, "radius");
+            let (center, radius) = (center?, radius?);
+            let rings = ((PI * radius / spacing).round() as usize).max(2);
+            ShellMesh::revolution(center, 2, (0.0, 2.0 * PI), rings, spacing, move |s| {
+                let ph = PI * s;
+                (radius * ph.sin(), -radius * ph.cos(), ph.sin(), -ph.cos())
+            })
+        }
+        "hemisphere" => {
+            let center = c.vector(spec.center.as_ref()?, "center");
+            let radius = c.positive(spec.radius.as_ref()?, "radius");
+            let axis = axis_index(c, spec.axis.as_ref()?);
+            let (center, radius, axis) = (center?, radius?, axis?);
+            let rings = ((0.5 * PI * radius / spacing).round() as usize).max(1);
+            ShellMesh::revolution(center, axis, (0.0, 2.0 * PI), rings, spacing, move |s| {
+                let ph = 0.5 * PI * s;
+                (radius * ph.cos(), radius * ph.sin(), ph.cos(), ph.sin())
+            })
+        }
+        _ => {
+            let p = spec.path.as_ref()?;
+            let path = c.dir.join(p.get_ref());
+            match std::fs::read_to_string(&path) {
+                Err(e) => {
+                    c.err(format!("cannot read mesh file `{}`: {e}", path.display()), span(p));
+                    return None;
+                }
+                Ok(text) => ShellMesh::from_obj(&text).map_err(|e| match e {
+                    sph_shell::mesh::MeshError::Parse { line, message } => {
+                        sph_shell::mesh::MeshError::Invalid(format!("{}:{line}: {message}", path.display()))
+                    }
+                    other => other,
+                }),
+            }
+        }
+    };
+    match result {
+        Ok(m) => Some(m),
+        Err(e) => {
+            c.err(e.to_string(), span(s));
+            None
+        }
+    }
+}
+
+fn number(c: &mut Checker, v: &Option<Spanned<f64>>, default: f64, lo: f64, hi: f64, what: &str) -> Option<f64> {
+    match v {
+        None => Some(default),
+        Some(x) if x.get_ref().is_finite() && (lo..=hi).contains(x.get_ref()) => Some(*x.get_ref()),
+        Some(x) => {
+            c.err(format!("{what} must be in [{lo}, {hi}], got {}", x.get_ref()), span(x));
+            None
+        }
+    }
+}
+
+/// The material and `[body.shell]` table of a shell body.
+fn params(
+    c: &mut Checker,
+    b: &Spanned<BodySpec>,
+    m: &MaterialSpec,
+    density: f64,
+) -> Option<(ShellParams, Option<Relaxation>)> {
+    let bs = b.get_ref();
+    let Some(shell) = &bs.shell else {
+        c.err_help(
+            format!("shell body `{}` needs a [body.shell] table", bs.name.get_ref()),
+            span(b),
+            "at least: [body.shell] thickness = 0.01",
+        );
+        return None;
+    };
+    let ss = shell.get_ref();
+    let young = match &m.young {
+        Some(e) => c.positive(e, "young"),
+        None => {
+            c.err(
+                format!("material `{}` of a shell needs `young` (Young's modulus, Pa)", m.name.get_ref()),
+                span(&m.name),
+            );
+            None
+        }
+    };
+    let poisson = number(c, &m.poisson, 0.3, 0.0, 0.499, "poisson");
+    let kappa = number(c, &m.shear_factor, 5.0 / 6.0, 1e-3, 1.0, "shear_factor");
+    let thickness = c.positive(&ss.thickness, "thickness");
+    let ratio = number(c, &ss.smoothing_ratio, 1.3, 0.9, 3.0, "smoothing_ratio");
+    let alpha = number(c, &ss.alpha, 0.1, 0.0, 10.0, "alpha");
+    let beta = number(c, &ss.beta, 0.0, 0.0, 10.0, "beta");
+    let stab = number(c, &ss.shear_stabilisation, 0.1, 0.0, 10.0, "shear_stabilisation");
+    let inertia = match (
+        ss.rotary_inertia.as_ref().map(|r| c.one_of(r, &["physical", "auto"], "rotary_inertia")),
+        &ss.rotary_inertia_scale,
+    ) {
+        (Some(None), _) => None,
+        (Some(Some(_)), Some(s)) => {
+            c.err("give either `rotary_inertia` or `rotary_inertia_scale`, not both", span(s));
+            None
+        }
+        (_, Some(s)) => match *s.get_ref() {
+            x if x.is_finite() && x >= 1.0 => Some(RotaryInertia::Scaled(x)),
+            x => {
+                c.err(format!("rotary_inertia_scale must be ≥ 1, got {x}"), span(s));
+                None
+            }
+        },
+        (Some(Some("auto")), None) => Some(RotaryInertia::Auto),
+        _ => Some(RotaryInertia::Physical),
+    };
+    let relaxation = match ss.relaxation.as_ref().map(|r| c.one_of(r, &["none", "kinetic", "viscous"], "relaxation")) {
+        None | Some(Some("none")) => {
+            if let Some(k) = &ss.relaxation_coefficient {
+                c.err("`relaxation_coefficient` needs `relaxation = \"viscous\"`", span(k));
+            }
+            Some(None)
+        }
+        Some(Some("kinetic")) => {
+            if let Some(k) = &ss.relaxation_coefficient {
+                c.err("kinetic relaxation takes no coefficient", span(k));
+            }
+            Some(Some(Relaxation::Kinetic))
+        }
+        Some(Some(_)) => match &ss.relaxation_coefficient {
+            Some(k) => c.positive(k, "relaxation_coefficient").map(|k| Some(Relaxation::Viscous(k))),
+            None => {
+                c.err("viscous relaxation needs `relaxation_coefficient` (1/s)", ss.relaxation.as_ref().and_then(span));
+                None
+            }
+        },
+        Some(None) => None,
+    };
+    let relaxation = relaxation?;
+    let masses = match &ss.relaxation_masses {
+        None => relaxation.is_some(),
+        Some(v) if *v.get_ref() && relaxation.is_none() => {
+            c.err("`relaxation_masses` needs a `relaxation`", span(v));
+            false
+        }
+        Some(v) => *v.get_ref(),
+    };
+    let material = ShellMaterial { density, young: young?, poisson: poisson?, shear_factor: kappa? };
+    let mut p = ShellParams::new(material, thickness?);
+    p.stress_points = ss.stress_points.as_ref().is_none_or(|v| *v.get_ref());
+    p.smoothing_ratio = ratio?;
+    p.alpha = alpha?;
+    p.beta = beta?;
+    p.shear_stabilisation = stab?;
+    p.rotary_inertia = inertia?;
+    p.relaxation_masses = masses;
+    Some((p, relaxation))
+}
+
+/// Components named in a shell boundary's `fix`: translations and rotations.
+fn shell_fix(c: &mut Checker, fix: &Spanned<Vec<Spanned<String>>>) -> Option<([bool; 3], [bool; 3])> {
+    const NAMES: &[&str] =
+        &["x", "y", "z", "rx", "ry", "rz", "all", "clamped", "pinned", "symmetry_x", "symmetry_y", "symmetry_z"];
+    if fix.get_ref().is_empty() {
+        c.err(format!("`fix` needs at least one of {}", NAMES.join(", ")), span(fix));
+        return None;
+    }
+    let (mut t, mut r) = ([false; 3], [false; 3]);
+    for f in fix.get_ref() {
+        match c.one_of(f, NAMES, "component")? {
+            "x" => t[0] = true,
+            "y" => t[1] = true,
+            "z" => t[2] = true,
+            "rx" => r[0] = true,
+            "ry" => r[1] = true,
+            "rz" => r[2] = true,
+            "all" | "pinned" => t = [true; 3],
+            "clamped" => {
+                t = [true; 3];
+                r = [true; 3];
+            }
+            sym => {
+                // a symmetry plane normal to axis k: no motion across it, no rotation about the in-plane axes
+                let k = match sym {
+                    "symmetry_x" => 0,
+                    "symmetry_y" => 1,
+                    _ => 2,
+                };
+                t[k] = true;
+                r[(k + 1) % 3] = true;
+                r[(k + 2) % 3] = true;
+            }
+        }
+    }
+    Some((t, r))
+}
+
+/// Builds a shell body (particles, frames) and what its stages need.
+pub(super) fn body(
+    c: &mut Checker,
+    b: &Spanned<BodySpec>,
+    m: &MaterialSpec,
+    density: f64,
+    spacing: f64,
+    id: usize,
+    dim: usize,
+    max_particles: usize,
+) -> Option<(Body, ShellBuild)> {
+    let bs = b.get_ref();
+    if dim != 3 {
+        c.err("shell bodies exist in 3-D scenes only", span(&bs.kind));
+        return None;
+    }
+    for (key, sp) in [
+        ("walls", bs.walls.as_ref().map(|v| v.span())),
+        ("no_slip", bs.no_slip.as_ref().map(|v| v.span())),
+        ("domain", bs.domain.as_ref().map(|v| v.span())),
+        ("hydrostatic", bs.hydrostatic.as_ref().map(|v| v.span())),
+    ] {
+        if sp.is_some() {
+            c.err(format!("`{key}` applies to fluid bodies only"), sp);
+        }
+    }
+    let p = params(c, b, m, density);
+    let mesh = mesh(c, &bs.shape, spacing, max_particles);
+    let velocity = match &bs.velocity {
+        Some(v) => c.vector(v, "velocity"),
+        None => Some(Vec3::zeros()),
+    };
+    let ((params, relaxation), mesh, velocity) = (p?, mesh?, velocity?);
+    let mut body = match shell_body(bs.name.get_ref(), &mesh, spacing, &params) {
+        Ok(b) => b,
+        Err(e) => {
+            c.err(e.to_string(), span(&bs.shape));
+            return None;
+        }
+    };
+    body.fixed = bs.fixed;
+    body.particles.velocity.iter_mut().for_each(|v| *v = velocity);
+    for init in &bs.initial {
+        let (Some(region), Some(v)) =
+            (c.region(&init.get_ref().region), c.vector(&init.get_ref().velocity, "velocity"))
+        else {
+            continue;
+        };
+        match select(&body.particles.position, Some(region), dim) {
+            Selection::Indices(idx) if !idx.is_empty() => {
+                idx.iter().for_each(|&i| body.particles.velocity[i as usize] = v)
+            }
+            _ => c.err("this region contains no particle of the body", span(&init.get_ref().region)),
+        }
+    }
+    let mut supports = Vec::new();
+    for (k, bc) in bs.boundary.iter().enumerate() {
+        let bcs = bc.get_ref();
+        let region = match &bcs.region {
+            Some(r) => match c.region(r) {
+                Some(r) => Some(r),
+                None => continue,
+            },
+            None => None,
+        };
+        let Some((t, r)) = shell_fix(c, &bcs.fix) else {
+            continue;
+        };
+        let selection = select(&body.particles.position, region, dim);
+        if selection.count(body.particles.len()) == 0 {
+            c.err("this boundary region contains no particle of the body", bcs.region.as_ref().and_then(span));
+            continue;
+        }
+        let mut s = ShellSupport::new(format!("support[{k}]:{}", bs.name.get_ref()), id, selection, t, r);
+        match (&bcs.velocity, &bcs.displacement) {
+            (Some(v), Some(d)) => {
+                c.err("give a boundary either `velocity` or `displacement`, not both", span(d));
+                let _ = v;
+            }
+            (Some(v), None) => {
+                if let Some(v) = c.vector(v, "velocity") {
+                    s.velocity = v;
+                }
+                if let Some(r) = &bcs.ramp {
+                    c.err("`ramp` goes with `displacement`", span(r));
+                }
+            }
+            (None, Some(d)) => {
+                let ramp = ramp(c, &bcs.ramp, &bcs.ramp_time);
+                match (c.vector(d, "displacement"), ramp) {
+                    (Some(d), Some(Ramp::Linear { duration } | Ramp::Smooth { duration })) => {
+                        s.velocity = d / duration;
+                        s.ramp = ramp;
+                    }
+                    (Some(_), Some(Ramp::Step)) => {
+                        c.err("a prescribed displacement needs a `linear` or `smooth` ramp and `ramp_time`", span(d))
+                    }
+                    _ => {}
+                }
+            }
+            (None, None) => {}
+        }
+        supports.push(s);
+    }
+    Some((body, ShellBuild { id, params, relaxation, supports, at: span(b) }))
+}
+
+/// The internal-force stage of a shell body (scheduled before the loads).
+pub(super) fn internal_stage(c: &mut Checker, world: &World, sb: &ShellBuild, stages: &mut Vec<Box<dyn Stage>>) {
+    match ShellStage::new(world, sb.id, sb.params.clone()) {
+        Ok(s) => stages.push(Box::new(s)),
+        Err(e) => c.err(format!("shell body `{}`: {e}", world.bodies[sb.id].name), sb.at.clone()),
+    }
+}
+
+/// Relaxation and supports of a shell body (scheduled after every load).
+pub(super) fn support_stages(_c: &mut Checker, world: &World, sb: ShellBuild, stages: &mut Vec<Box<dyn Stage>>) {
+    if let Some(r) = sb.relaxation {
+        stages.push(Box::new(ShellRelaxation::new(world, sb.id, r, &sb.params)));
+    }
+    for s in sb.supports {
+        stages.push(Box::new(s));
+    }
+}
+
+/// A `force`, `moment` or `pressure` load on a shell body.
+pub(super) fn load(c: &mut Checker, world: &World, body: usize, ls: &LoadSpec, k: usize) -> Option<Box<dyn Stage>> {
+    let b = &world.bodies[body];
+    let kind = ls.kind.get_ref().as_str();
+    if b.kind != BodyKind::Shell {
+        c.err(format!("`{kind}` loads act on shell bodies; `{}` is a {} body", b.name, b.kind.name()), span(&ls.kind));
+        return None;
+    }
+    let name = ls.name.as_ref().map(|n| n.get_ref().clone()).unwrap_or_else(|| format!("load[{k}]"));
+    let ramp = ramp(c, &ls.ramp, &ls.ramp_time);
+    if kind == "pressure" {
+        if let Some(v) = &ls.value {
+            c.err("a pressure load takes `pressure` (Pa), not `value`", span(v));
+        }
+        if let Some(r) = &ls.region {
+            c.err("a pressure load acts on the whole shell (no `region`)", span(r));
+        }
+        let Some(p) = &ls.pressure else {
+            c.err("a pressure load needs `pressure` (Pa; positive pushes along the normal)", span(&ls.kind));
+            return None;
+        };
+        let pv = *p.get_ref();
+        if !pv.is_finite() {
+            c.err("pressure must be finite", span(p));
+            return None;
+        }
+        return Some(Box::new(ShellPressure::new(name, body, pv, ramp?)));
+    }
+    if let Some(p) = &ls.pressure {
+        c.err("`pressure` belongs to loads of kind \"pressure\"", span(p));
+    }
+    let Some(v) = &ls.value else {
+        c.err(format!("a {kind} load needs `value` (the total {kind} vector)"), span(&ls.kind));
+        return None;
+    };
+    let value = c.vector(v, "value");
+    let region = match &ls.region {
+        Some(r) => Some(c.region(r)?),
+        None => None,
+    };
+    let selection = select(&b.particles.position, region, 3);
+    if selection.count(b.particles.len()) == 0 {
+        c.err("this load's region contains no particle of the body", ls.region.as_ref().and_then(span));
+        return None;
+    }
+    let (value, ramp) = (value?, ramp?);
+    let (force, moment) = if kind == "force" { (value, Vec3::zeros()) } else { (Vec3::zeros(), value) };
+    let ratio = b.smoothing_length / b.spacing;
+    match ShellPointLoad::new(world, name, body, &selection, force, moment, ramp, ratio) {
+        Ok(l) => Some(Box::new(l)),
+        Err(e) => {
+            c.err(e.to_string(), span(&ls.kind));
+            None
+        }
+    }
+}
