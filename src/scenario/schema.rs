@@ -114,6 +114,7 @@ pub struct ShellSpec {
     pub relaxation: Option<Spanned<String>>,
     pub relaxation_coefficient: Option<Spanned<f64>>,
     pub relaxation_masses: Option<Spanned<bool>>,
+    pub hourglass: Option<Spanned<f64>>,
 }
 
 /// One shape generator. Which keys are required depends on `type` (checked after parsing).

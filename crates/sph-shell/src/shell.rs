@@ -102,7 +102,9 @@ pub struct ShellParams {
     /// Director hourglass control c: a penalty ½ c (D/ℓ²) Σ_i A_i |d_i − d^h(X_i)|² on the difference between
     /// each particle's director and the MLS-interpolated director field at that particle. It vanishes for
     /// fields the interpolation reproduces (O(ℓ²) for smooth ones) and stiffens the sawtooth director modes
-    /// that the smoothing of the MLS fit hides from the stress points. 0 switches it off.
+    /// that the smoothing of the MLS fit hides from the stress points. 0 (the default) switches it off.
+    /// Experimental, flat shells only: on a curved shell the initial director differs from its interpolant
+    /// by O(ℓ² κ), and the penalty then prestresses the shell.
     pub hourglass: f64,
 }
 
@@ -119,7 +121,7 @@ impl ShellParams {
             rotary_inertia: RotaryInertia::Physical,
             shear_stabilisation: 0.1,
             relaxation_masses: false,
-            hourglass: 0.1,
+            hourglass: 0.0,
         }
     }
     /// Transverse shear wave speed with the stabilised modulus.

@@ -253,6 +253,7 @@ fn params(
     let alpha = number(c, &ss.alpha, 0.1, 0.0, 10.0, "alpha");
     let beta = number(c, &ss.beta, 0.0, 0.0, 10.0, "beta");
     let stab = number(c, &ss.shear_stabilisation, 0.1, 0.0, 10.0, "shear_stabilisation");
+    let hourglass = number(c, &ss.hourglass, 0.0, 0.0, 10.0, "hourglass");
     let inertia = match (
         ss.rotary_inertia.as_ref().map(|r| c.one_of(r, &["physical", "auto"], "rotary_inertia")),
         &ss.rotary_inertia_scale,
@@ -312,6 +313,7 @@ fn params(
     p.shear_stabilisation = stab?;
     p.rotary_inertia = inertia?;
     p.relaxation_masses = masses;
+    p.hourglass = hourglass?;
     Some((p, relaxation))
 }
 
