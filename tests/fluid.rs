@@ -100,6 +100,9 @@ fn dam_break_is_thread_count_independent() {
             ("spacing = 0.0014288 ", "spacing = 0.0028576 "),
             ("spacing = 0.0014288\n", "spacing = 0.0028576\n"),
             ("end_time = 0.5 ", "end_time = 0.05 "),
+            // every viscous term: artificial and laminar, fluid–fluid and with no-slip walls
+            ("sound_speed = 20.0\n", "sound_speed = 20.0\nviscosity = 1e-3\n"),
+            ("hydrostatic = true\n", "hydrostatic = true\nno_slip = true\n"),
         ],
     );
     let dir = tempfile::tempdir().unwrap();

@@ -910,6 +910,7 @@ fn no_material() -> MaterialSpec {
         alpha: None,
         beta: None,
         density_diffusion: None,
+        viscosity: None,
     }
 }
 
@@ -972,6 +973,18 @@ fn fluid_params(c: &mut Checker, m: &MaterialSpec, bs: &BodySpec, settings: &Set
     let alpha = coef(c, &m.alpha, 0.02, "alpha", 10.0);
     let beta = coef(c, &m.beta, 0.0, "beta", 10.0);
     let delta = coef(c, &m.density_diffusion, 0.1, "density_diffusion", 1.0);
+    let viscosity = match &m.viscosity {
+        None => Some(0.0),
+        Some(v) if v.get_ref().is_finite() && *v.get_ref() >= 0.0 => Some(*v.get_ref()),
+        Some(v) => {
+            c.err_help(
+                format!("viscosity must be ≥ 0 (Pa·s), got {}", v.get_ref()),
+                span(v),
+                "water at 20 °C: 1.0e-3 Pa·s",
+            );
+            None
+        }
+    };
     let domain = match &bs.domain {
         None => Some(None),
         Some(r) => c.region(r).map(|(lo, hi)| Some(sph_core::grid::Aabb::new(lo, hi))),
@@ -986,6 +999,7 @@ fn fluid_params(c: &mut Checker, m: &MaterialSpec, bs: &BodySpec, settings: &Set
         tension: tension?,
         alpha: alpha?,
         beta: beta?,
+        viscosity: viscosity?,
         delta: (delta > 0.0).then_some(delta),
         no_slip: bs.no_slip.as_ref().is_some_and(|v| *v.get_ref()),
         gravity: settings.gravity,

@@ -69,6 +69,7 @@ pub struct MaterialSpec {
     pub alpha: Option<Spanned<f64>>,
     pub beta: Option<Spanned<f64>>,
     pub density_diffusion: Option<Spanned<f64>>,
+    pub viscosity: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Deserialize)]

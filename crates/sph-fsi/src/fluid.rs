@@ -15,7 +15,11 @@
 //!      extrapolated from the fluid (Adami et al. 2012);
 //!   3. momentum a_i = −Σ_j m_j (p_i/ρ_i² + p_j/ρ_j² + Π_ij) ∇_iW_ij, with Monaghan's
 //!      Π_ij = (−α c₀ μ_ij + β μ_ij²)/ρ̄_ij, μ_ij = h v_ij·x_ij/(r_ij² + 0.01h²) when v_ij·x_ij < 0 (between
-//!      fluid particles, and with no-slip walls only);
+//!      fluid particles, and with no-slip walls only), plus the laminar viscosity of Morris et al. (1997),
+//!      a_i += Σ_j m_j 2μ/(ρ_i ρ_j) (x_ij·∇_iW_ij)/(r_ij² + 0.01h²) v_ij (dynamic viscosity μ; between fluid
+//!      particles, and with no-slip walls through their ghost velocity −ṽ). Both dissipate what they remove
+//!      from the kinetic energy (the `dissipated` share); the laminar term limits the step to
+//!      Δt ≤ 0.125 h² ρ_min/μ;
 //!
 //! Every loop writes only its own particle's entry; neighbours come from the scene's grid in a fixed
 //! order, so results do not depend on the thread count.
@@ -100,6 +104,8 @@ pub struct FluidParams {
     /// Monaghan artificial viscosity (linear and quadratic).
     pub alpha: f64,
     pub beta: f64,
+    /// Dynamic viscosity μ [Pa·s] of the laminar (Morris) term; 0: off.
+    pub viscosity: f64,
     /// δ-SPH density diffusion coefficient (None: off).
     pub delta: Option<f64>,
     /// No-slip walls (else free slip).
@@ -267,11 +273,15 @@ impl Stage for FluidStage {
         let name = &world.bodies[self.fluid].name;
         let acoustic = self.h / (self.params.eos.c0 + vmax);
         let force = if amax > 0.0 { (self.h / amax).sqrt() } else { f64::INFINITY };
-        Some(if acoustic <= force {
-            StepLimit { dt: acoustic, reason: format!("acoustic, body {name}") }
+        let viscous = if self.params.viscosity > 0.0 {
+            let rho_min = self.data(world).density.par_iter().copied().reduce(|| f64::INFINITY, f64::min);
+            0.125 * self.h * self.h * rho_min / self.params.viscosity
         } else {
-            StepLimit { dt: force, reason: format!("force, body {name}") }
-        })
+            f64::INFINITY
+        };
+        let limits = [(acoustic, "acoustic"), (force, "force"), (viscous, "viscous")];
+        let (dt, kind) = limits.into_iter().fold(limits[0], |a, b| if b.0 < a.0 { b } else { a });
+        Some(StepLimit { dt, reason: format!("{kind}, body {name}") })
     }
 
     fn after_drift(&mut self, world: &mut World, _ctx: &StepCtx) -> Result<(), SimError> {
@@ -360,6 +370,7 @@ impl Stage for FluidStage {
             .collect();
         let wall_clamps = wall_state.iter().filter(|s| s.3).count() as u64;
         let (alpha, beta) = (self.params.alpha, self.params.beta);
+        let two_mu = 2.0 * self.params.viscosity;
         let eps = 0.01 * h * h;
 
         // 3. momentum
@@ -389,6 +400,12 @@ impl Stage for FluidStage {
                     };
                     acc -= gw * (mj * (pri + pj / (rj * rj) + pi_ij));
                     visc_acc -= gw * (mj * pi_ij);
+                    if two_mu > 0.0 && (j < nf || no_slip) {
+                        // Morris et al. (1997): x_ij·∇_iW_ij < 0, so this damps v_ij = v_i − v_j
+                        let lam = (vi - vj) * (mj * two_mu / (ri * rj) * (-d).dot(&gw) / (r * r + eps));
+                        acc += lam;
+                        visc_acc += lam;
+                    }
                 });
                 (acc, fl.mass[i] * visc_acc.dot(&vi))
             })
