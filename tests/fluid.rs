@@ -165,7 +165,7 @@ fn dam_break_front_lies_between_the_experiment_and_shallow_water_theory() {
 }
 
 #[test]
-#[ignore = "target not reached yet: the front runs 7-15 % ahead of the data at a/20 to a/60 (docs/validation.md)"]
+#[ignore = "target not reached: max 16-19 % ahead (free slip), 13-17 % with water viscosity and no-slip walls, a/20-a/40 (docs/validation.md)"]
 fn dam_break_front_within_five_percent_of_martin_moyce() {
     for (t, exp, sim) in martin_moyce_front(40.0, "0.5") {
         assert!((sim - exp).abs() <= 0.05 * exp, "T = {t}: Z/a = {sim:.3} against {exp:.3}");

@@ -6,8 +6,9 @@
   docs/validation/*.png         the quantity against its reference, one curve per resolution
   docs/validation/dam_break_wall_pressure.csv   the wall-pressure probes (compared afterwards)
 
-Usage:  python3 benches/validation/fluids.py [case ...] [--threads N]
-Cases:  hydrostatic acoustic martin_moyce koshizuka_oka wall_pressure orifice (default: all)
+Usage:  python3 benches/validation/fluids.py [case ...] [--threads N] [--divisions K ...]
+Cases:  hydrostatic acoustic martin_moyce koshizuka_oka martin_moyce_viscous koshizuka_oka_viscous
+        wall_pressure orifice (default: all); --divisions replaces the dam breaks' resolutions (width / K)
 Needs:  cargo build --release; pip install h5py matplotlib numpy
 """
 import argparse, csv, re, subprocess, sys, time
@@ -32,6 +33,7 @@ def run(case, scenario, spacing, label, threads, extra=()):
     text = (ROOT / "scenarios" / scenario).read_text()
     text = re.sub(r"^spacing = [0-9.eE+-]+", f"spacing = {spacing!r}", text, flags=re.M)
     for a, b in extra:
+        assert a in text, f"`{a}` not in {scenario}"
         text = text.replace(a, b)
     OUT.mkdir(parents=True, exist_ok=True)
     stem = f"{case}_{label}".replace("/", "_")
@@ -114,48 +116,95 @@ def acoustic(threads):
             "from the half-amplitude arrival times at x = 1.4 m and 1.8 m.", table(rows, "pulse speed"), "acoustic.png")
 
 
-def dam_break(threads, case, scenario, width, csvname, label_char, divisions):
+def front_errors(ref, T, Z):
+    """Relative errors of the computed front (T, Z) at the data times, as measured (time from the release in the
+    computation and in the experiment), and with the time origin aligned at the data's first moving front: the
+    computed time at which the front first reaches that point is taken as its data time (a pure shift, the
+    gate-release delay; the aligned point itself is left out of the statistics)."""
+    e = (np.interp(ref[:, 0], T, Z) - ref[:, 1]) / ref[:, 1]
+    first = np.argmax(ref[:, 1] > 1.0 + 1e-9)
+    reach = np.argmax(Z >= ref[first, 1])
+    # linear interpolation of the crossing time (Z is monotone near the start)
+    t_reach = T[reach] if reach == 0 else np.interp(ref[first, 1], Z[reach - 1:reach + 1], T[reach - 1:reach + 1])
+    shift = t_reach - ref[first, 0]
+    later = np.arange(len(ref)) > first
+    ea = (np.interp(ref[later, 0] + shift, T, Z) - ref[later, 1]) / ref[later, 1]
+    return e, shift, ea
+
+
+def penetration(h5, x1, dx):
+    """Deepest excursion of a fluid particle past the tank's faces x = 0, x = x1 and y = 0 (the top is open)
+    over the series times, from the scenario's extreme-coordinate probes, in units of Δx (0: none crossed);
+    returns it and the face: left, far or floor."""
+    depth = {"left": -series(h5, "x_min")[:, 1].min(), "far": series(h5, "x_max")[:, 1].max() - x1,
+             "floor": -series(h5, "y_min")[:, 1].min()}
+    face = max(depth, key=depth.get)
+    return max(depth[face], 0.0) / dx, face
+
+
+def dam_break(threads, case, scenario, width, csvname, label_char, divisions, extra=(), style="-"):
     ref = np.loadtxt(REF / csvname, delimiter=",", skiprows=3)
     rows = []
     fig, ax = plt.subplots(figsize=(6, 4))
     ax.plot(ref[:, 0], ref[:, 1], "ks", label="experiment")
-    wall = {"martin_moyce": 15.0, "koshizuka_oka": 4.0}[case]
+    base = case.removesuffix("_viscous")
+    wall = {"martin_moyce": 15.0, "koshizuka_oka": 4.0}[base]
     for k in divisions:
         dx = width / k
-        h5, info = run(case, scenario, dx, f"{label_char}/{k}", threads)
+        h5, info = run(case, scenario, dx, f"{label_char}/{k}", threads, extra)
         s = series(h5, "front")
         T = s[:, 0] * np.sqrt(2 * G / width)
         Z = (s[:, 1] + dx / 2) / width
         # compare up to the far wall (before the front reaches it)
         upto = np.argmax(Z >= wall - 0.05) if (Z >= wall - 0.05).any() else len(Z)
-        mask = ref[:, 0] <= T[max(upto - 1, 0)]
-        zi = np.interp(ref[mask, 0], T, Z)
-        e = (zi - ref[mask, 1]) / ref[mask, 1]
-        late = ref[mask, 0] >= 2.0
+        keep = ref[:, 0] <= T[max(upto - 1, 0)]
+        e, shift, ea = front_errors(ref[keep], T[:upto], Z[:upto])
+        late = ref[keep, 0] >= 2.0
+        pen, face = penetration(h5, wall * width, dx)
         info["error"] = (f"max {100 * np.abs(e).max():.1f} %, mean {100 * e.mean():+.1f} %; "
-                         f"T ≥ 2: max {100 * np.abs(e[late]).max():.1f} %")
+                         f"T ≥ 2: max {100 * np.abs(e[late]).max():.1f} %; aligned (ΔT = {shift:+.2f}): "
+                         f"max {100 * np.abs(ea).max():.1f} %, mean {100 * ea.mean():+.1f} %; "
+                         f"penetration {pen:.2f} Δx ({face})")
         rows.append(info)
-        ax.plot(T[:upto], Z[:upto], label=f"fissure {label_char}/{k}")
-    ax.set_xlabel("t √(2g/a)" if case == "martin_moyce" else "t √(2g/L)")
-    ax.set_ylabel("Z / a" if case == "martin_moyce" else "z / L")
-    ax.legend(); ax.set_title({"martin_moyce": "Dam break, Martin & Moyce (1952)", "koshizuka_oka": "Dam break, Koshizuka & Oka (1996)"}[case])
+        ax.plot(T[:upto], Z[:upto], style, label=f"fissure {label_char}/{k}")
+    ax.set_xlabel("t √(2g/a)" if base == "martin_moyce" else "t √(2g/L)")
+    ax.set_ylabel("Z / a" if base == "martin_moyce" else "z / L")
+    title = {"martin_moyce": "Dam break, Martin & Moyce (1952)", "koshizuka_oka": "Dam break, Koshizuka & Oka (1996)"}[base]
+    ax.legend(); ax.set_title(title + (", μ = 1e-3 Pa·s, no-slip" if case != base else ""))
     fig.tight_layout(); fig.savefig(DOC / f"{case}.png", dpi=110); plt.close(fig)
     return rows
 
 
-def martin_moyce(threads):
-    rows = dam_break(threads, "martin_moyce", "dam_break_mm_2d.toml", 0.05715, "dam_break_martin_moyce.csv", "a", (20, 40, 60))
-    return ("Dam break, Martin & Moyce",
-            "2-D, a = 0.05715 m, column a × 2a, tank 15a, c₀ = 20 m/s, Tait, α = 0.02, δ = 0.1, tension cut-off at 0; "
-            "front = furthest particle within 0.1a of the floor + Δx/2; relative error of Z/a at the data times.",
-            table(rows, "front error"), "martin_moyce.png")
+DIVISIONS = (20, 40, 60)
+# water's viscosity and a no-slip tank (the physically justified options); both scenarios spell these lines
+VISCOUS = (("alpha = 0.02\n", "alpha = 0.02\nviscosity = 1.0e-3\n"), ("hydrostatic = true\n", "hydrostatic = true\nno_slip = true\n"))
+FRONT = ("front = furthest particle within 0.1a of the floor + Δx/2; relative error of Z/a at the data times, "
+         "as measured and aligned at the data's first moving front (ΔT: computed minus data time there, "
+         "the gate-release delay; statistics over the later points); penetration: deepest excursion of a fluid "
+         "particle past the tank's faces (left, far wall, floor), in Δx, over the series times")
 
 
-def koshizuka_oka(threads):
-    rows = dam_break(threads, "koshizuka_oka", "dam_break_ko_2d.toml", 0.146, "dam_break_koshizuka_oka.csv", "L", (20, 40, 60))
-    return ("Dam break, Koshizuka & Oka",
-            "2-D, L = 0.146 m, column L × 2L, tank 4L, c₀ = 30 m/s; front as above; error of z/L at the data times.",
-            table(rows, "front error"), "koshizuka_oka.png")
+def dam_break_case(threads, viscous, case, title, scenario, width, csvname, label_char, setup):
+    """One dam-break section: inviscid on a free-slip tank, or with water's viscosity and a no-slip tank."""
+    case += "_viscous" if viscous else ""
+    rows = dam_break(threads, case, scenario, width, csvname, label_char, DIVISIONS, VISCOUS if viscous else ())
+    setting = "μ = 1.0e-3 Pa·s (water), no-slip tank" if viscous else "inviscid, free-slip tank"
+    return (title + (", water viscosity, no-slip" if viscous else ""), setup.format(setting=setting),
+            table(rows, "front error"), f"{case}.png")
+
+
+def martin_moyce(threads, viscous=False):
+    return dam_break_case(threads, viscous, "martin_moyce", "Dam break, Martin & Moyce", "dam_break_mm_2d.toml",
+                          0.05715, "dam_break_martin_moyce.csv", "a",
+                          "2-D, a = 0.05715 m, column a × 2a, tank 15a, c₀ = 20 m/s, Tait, α = 0.02, δ = 0.1, "
+                          "tension cut-off at 0, {setting}; " + FRONT + ".")
+
+
+def koshizuka_oka(threads, viscous=False):
+    return dam_break_case(threads, viscous, "koshizuka_oka", "Dam break, Koshizuka & Oka", "dam_break_ko_2d.toml",
+                          0.146, "dam_break_koshizuka_oka.csv", "L",
+                          "2-D, L = 0.146 m, column L × 2L, tank 4L, c₀ = 30 m/s, {setting}; front, alignment and "
+                          "penetration as above; error of z/L at the data times.")
 
 
 def wall_pressure(threads):
@@ -222,6 +271,7 @@ def orifice(threads):
 
 
 CASES = dict(hydrostatic=hydrostatic, acoustic=acoustic, martin_moyce=martin_moyce, koshizuka_oka=koshizuka_oka,
+             martin_moyce_viscous=lambda t: martin_moyce(t, True), koshizuka_oka_viscous=lambda t: koshizuka_oka(t, True),
              wall_pressure=wall_pressure, orifice=orifice)
 
 
@@ -229,13 +279,17 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("cases", nargs="*", default=list(CASES))
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--divisions", type=int, nargs="+", help="dam-break resolutions, width / K (default 20 40 60)")
     args = ap.parse_args()
+    if args.divisions:
+        global DIVISIONS
+        DIVISIONS = tuple(args.divisions)
     if not EXE.exists():
         sys.exit(f"{EXE} not found: run `cargo build --release` first")
     DOC.mkdir(parents=True, exist_ok=True)
     for name in args.cases:
         title, setup, tab, png = CASES[name](args.threads)
-        section = f"## {title}\n\n{setup}\n\n{tab}\n\n![{title}]({png})\n"
+        section = f"## {title}\n\n{setup} {args.threads} thread(s).\n\n{tab}\n\n![{title}]({png})\n"
         (DOC / f"{name}.md").write_text(section)
         print(section, flush=True)
     assemble()
@@ -245,7 +299,7 @@ def assemble():
     """docs/validation.md: every case's section, in order."""
     parts = ["# Validation\n",
              "Generated by `python3 benches/validation/fluids.py` (fluid cases; each section is rewritten when its case "
-             "is rerun). Wall times are on the 2-core development machine, 2 threads, with other work running beside "
+             "is rerun). Wall times are on the 2-core development machine, on 2 threads unless a section says otherwise, with other work running beside "
              "the study: compare them within a table, not across runs. Coarse versions of each case run in the test "
              "suite (`tests/fluid.rs`).\n"]
     for name in list(CASES) + ["notes"]:   # notes.md: hand-written findings, with their commands
