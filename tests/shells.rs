@@ -1,0 +1,80 @@
+//! Shell verification cases in the suite (coarse, fast versions of the validation study): a linear
+//! cantilever against beam theory, and the undamped energy balance of a vibrating plate strip.
+
+mod common;
+
+use common::*;
+
+const CANTILEVER: &str = r#"
+[simulation]
+name = "cantilever_linear"
+end_time = 40.0
+output_interval = 40.0
+series_interval = 1.0
+courant = 0.5
+
+[[material]]
+name = "sze"
+density = 1.0
+young = 1.2e6
+poisson = 0.0
+
+[[body]]
+name = "strip"
+kind = "shell"
+material = "sze"
+spacing = 0.5
+shape = { type = "rectangle", corner = [0.0, -0.5, 0.0], edges = [[10.0, 0.0, 0.0], [0.0, 1.0, 0.0]] }
+[body.shell]
+thickness = 0.1
+alpha = 0.0
+relaxation = "kinetic"
+[[body.boundary]]
+region = { min = [-0.01, -1.0, -1.0], max = [0.01, 1.0, 1.0] }
+fix = ["clamped"]
+
+[[load]]
+body = "strip"
+kind = "force"
+value = [0.0, 0.0, 1e-3]
+region = { min = [9.99, -1.0, -1.0], max = [10.01, 1.0, 1.0] }
+ramp = "smooth"
+ramp_time = 10.0
+"#;
+
+fn run_to(s: &mut fissure::scene::Scene, t: f64) {
+    while s.world.time < t {
+        s.step_until(t).unwrap();
+    }
+}
+
+/// Mean final displacement of the particles whose initial x is `x`.
+fn row_displacement(scene: &fissure::scene::Scene, x: f64) -> sph_core::Vec3 {
+    let b = &scene.world.bodies[0];
+    let d = b.data::<sph_shell::ShellData>().unwrap();
+    let idx: Vec<usize> = (0..b.particles.len()).filter(|&i| (d.initial_position[i].x - x).abs() < 1e-9).collect();
+    idx.iter().map(|&i| d.displacement[i]).sum::<sph_core::Vec3>() / idx.len() as f64
+}
+
+#[test]
+fn linear_cantilever_tip_within_one_percent_of_beam_theory() {
+    let mut s = scene(CANTILEVER);
+    run_to(&mut s, 40.0);
+    let w = row_displacement(&s, 10.0).z;
+    // Euler–Bernoulli P L³ / (3 E I), EI = 100 (shear adds 2e-4 %)
+    let exact = 1e-3 * 1000.0 / 300.0;
+    assert!((w / exact - 1.0).abs() < 0.01, "tip {w:e} vs {exact:e}");
+}
+
+#[test]
+fn undamped_shell_conserves_energy() {
+    // the same strip, no relaxation, a step load: a free vibration about the static shape
+    let text = CANTILEVER.replace("relaxation = \"kinetic\"\n", "").replace("ramp = \"smooth\"\nramp_time = 10.0\n", "");
+    let mut s = scene(&text);
+    run_to(&mut s, 10.0);
+    let e = s.energies();
+    let scale = e.external_work.abs();
+    assert!(scale > 0.0);
+    assert!(e.balance().abs() < 1e-6 * scale, "balance {:e} of {:e}", e.balance(), scale);
+    assert!(e.internal > 0.1 * scale, "the strip must store strain energy");
+}
