@@ -69,7 +69,8 @@ fn linear_cantilever_tip_within_one_percent_of_beam_theory() {
 #[test]
 fn undamped_shell_conserves_energy() {
     // the same strip, no relaxation, a step load: a free vibration about the static shape
-    let text = CANTILEVER.replace("relaxation = \"kinetic\"\n", "").replace("ramp = \"smooth\"\nramp_time = 10.0\n", "");
+    let text =
+        CANTILEVER.replace("relaxation = \"kinetic\"\n", "").replace("ramp = \"smooth\"\nramp_time = 10.0\n", "");
     let mut s = scene(&text);
     run_to(&mut s, 10.0);
     let e = s.energies();
@@ -77,4 +78,25 @@ fn undamped_shell_conserves_energy() {
     assert!(scale > 0.0);
     assert!(e.balance().abs() < 1e-6 * scale, "balance {:e} of {:e}", e.balance(), scale);
     assert!(e.internal > 0.1 * scale, "the strip must store strain energy");
+}
+
+#[test]
+fn clamped_plate_centre_deflection_coarse() {
+    // scenarios/shell_plate_static.toml at a/20: plate theory w = 0.00126 q a⁴ / D = 6.880e-5 m. This coarse
+    // version gave +3.4 % (a/40: +1.8 %, a/10: +9.2 %; docs/validation/shells.md); 5 % guards it.
+    let text = std::fs::read_to_string(repo_path("scenarios/shell_plate_static.toml")).unwrap();
+    let mut s = scene(&text);
+    run_to(&mut s, 0.1);
+    let b = &s.world.bodies[0];
+    let d = b.data::<sph_shell::ShellData>().unwrap();
+    let c = (0..b.particles.len())
+        .min_by(|&i, &j| {
+            let di = (d.initial_position[i] - sph_core::Vec3::new(0.5, 0.5, 0.0)).norm();
+            let dj = (d.initial_position[j] - sph_core::Vec3::new(0.5, 0.5, 0.0)).norm();
+            di.total_cmp(&dj)
+        })
+        .unwrap();
+    let w = -d.displacement[c].z;
+    let exact = 0.00126 * 1000.0 / (200e9 * 1e-6 / (12.0 * (1.0 - 0.09)));
+    assert!((w / exact - 1.0).abs() < 0.05, "centre {w:e} vs {exact:e}");
 }

@@ -115,7 +115,7 @@ impl ShellParams {
             material,
             thickness,
             stress_points: true,
-            smoothing_ratio: 1.3,
+            smoothing_ratio: 1.0,
             alpha: 0.1,
             beta: 0.0,
             rotary_inertia: RotaryInertia::Physical,

@@ -249,7 +249,7 @@ fn params(
     let poisson = number(c, &m.poisson, 0.3, 0.0, 0.499, "poisson");
     let kappa = number(c, &m.shear_factor, 5.0 / 6.0, 1e-3, 1.0, "shear_factor");
     let thickness = c.positive(&ss.thickness, "thickness");
-    let ratio = number(c, &ss.smoothing_ratio, 1.3, 0.9, 3.0, "smoothing_ratio");
+    let ratio = number(c, &ss.smoothing_ratio, 1.0, 0.9, 3.0, "smoothing_ratio");
     let alpha = number(c, &ss.alpha, 0.1, 0.0, 10.0, "alpha");
     let beta = number(c, &ss.beta, 0.0, 0.0, 10.0, "beta");
     let stab = number(c, &ss.shear_stabilisation, 0.1, 0.0, 10.0, "shear_stabilisation");
