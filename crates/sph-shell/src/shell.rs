@@ -95,16 +95,18 @@ pub struct ShellParams {
     /// Shear stabilisation c: the transverse shear stiffness is k G h · h²/(h² + c ℓ²) (ℓ = spacing), which
     /// removes shear locking of thin shells and tends to the exact value as ℓ → 0. 0 switches it off.
     pub shear_stabilisation: f64,
-    /// Fictitious masses for dynamic relaxation (static answers only): the in-plane translational mass and
-    /// the rotary inertia are raised so that every dof's time-step limit equals that of transverse shear.
+    /// Fictitious masses for dynamic relaxation (static answers only): the in-plane translational mass is
+    /// raised so that in-plane waves travel at the transverse shear speed, and the rotary inertia so that
+    /// rotations do not limit the step further (for thick shells, h > Δx, the bending–rotation limit can
+    /// still be the tighter one).
     /// The path to equilibrium is then not physical; the equilibrium is unchanged.
     pub relaxation_masses: bool,
-    /// Director hourglass control c: a penalty ½ c (D/ℓ²) Σ_i A_i |d_i − d^h(X_i)|² on the difference between
-    /// each particle's director and the MLS-interpolated director field at that particle. It vanishes for
+    /// Director hourglass control c: a penalty ½ c (D/ℓ²) Σ_i A_i |Q_i c_i − d^h(X_i)|² on the difference
+    /// between each particle's (rotated) director and the MLS-interpolated director field at that particle. It vanishes for
     /// fields the interpolation reproduces (O(ℓ²) for smooth ones) and stiffens the sawtooth director modes
     /// that the smoothing of the MLS fit hides from the stress points. 0 (the default) switches it off.
-    /// Experimental, flat shells only: on a curved shell the initial director differs from its interpolant
-    /// by O(ℓ² κ), and the penalty then prestresses the shell.
+    /// The residual is measured against the rotated interpolant of the initial normals, so curved shells
+    /// start unstressed and rigid rotations cost nothing.
     pub hourglass: f64,
 }
 
@@ -151,7 +153,10 @@ impl ShellParams {
         let auto = || {
             let cs2 = self.shear_speed(spacing).powi(2);
             let c2 = self.effective_membrane_speed(spacing).powi(2);
-            (3.0 * cs2 * spacing * spacing / (self.thickness * self.thickness * c2)).max(1.0)
+            // shear-rotation limit h√s/(√3 c_s) and bending-rotation limit ℓ√s/c_m both ≥ ℓ/c
+            let shear = 3.0 * cs2 * spacing * spacing / (self.thickness * self.thickness * c2);
+            let bending = self.material.membrane_speed().powi(2) / c2;
+            shear.max(bending).max(1.0)
         };
         if self.relaxation_masses {
             return auto();
@@ -310,6 +315,9 @@ pub struct ShellStage {
     node_adj_start: Vec<u32>,
     node_adj: Vec<(u32, f64)>,
     residual: Vec<Vec3>,
+    /// The interpolated initial director at each particle, c_i = Σ_j Φ_j(X_i) n₀_j: the hourglass residual
+    /// is r_i = Q_i c_i − Σ_j Φ_j(X_i) d_j, zero at t = 0 and under rigid rotations on any shell.
+    node_reference: Vec<Vec3>,
     energy: [f64; 4],
     dissipated: f64,
     orthonormality: f64,
@@ -471,6 +479,14 @@ impl ShellStage {
                 cnt[j as usize] += 1;
             }
         }
+        let node_reference: Vec<Vec3> = (0..n)
+            .map(|i| {
+                node_entries[node_start[i] as usize..node_start[i + 1] as usize]
+                    .iter()
+                    .map(|&(j, phi)| n0[j as usize] * phi)
+                    .sum()
+            })
+            .collect();
         let np = reference.len();
         Ok(Self {
             name: format!("shell:{}", b.name),
@@ -489,6 +505,7 @@ impl ShellStage {
             node_adj_start,
             node_adj,
             residual: vec![Vec3::zeros(); n],
+            node_reference,
             energy: [0.0; 4],
             dissipated: 0.0,
             orthonormality: 0.0,
@@ -604,9 +621,11 @@ impl ShellStage {
                 e33: -nu / (1.0 - nu) * (e[(0, 0)] + e[(1, 1)]),
             };
         });
-        // 2. hourglass residuals r_i = d_i − d^h(X_i)
+        // 2. hourglass residuals r_i = Q_i c_i − d^h(X_i)
         let khg = params.hourglass * cm * bend / (ell * ell);
         let pa_area = &data.area;
+        let rot = &data.rotation;
+        let cref = &self.node_reference;
         if khg > 0.0 {
             let (ns, ne) = (&self.node_start, &self.node_entries);
             self.residual.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, r)| {
@@ -614,7 +633,7 @@ impl ShellStage {
                 for &(j, phi) in &ne[ns[i] as usize..ns[i + 1] as usize] {
                     dh += dir[j as usize] * phi;
                 }
-                *r = dir[i] - dh;
+                *r = rot[i] * cref[i] - dh;
             });
             let res = &self.residual;
             self.energy[3] = 0.5 * khg * reduce::sum(res.len(), |i| pa_area[i] * res[i].norm_squared());
@@ -648,15 +667,16 @@ impl ShellStage {
                     ws += wt;
                     e33 += wt * fl.e33;
                 }
+                // the self term acts on the rotated reference e_i = Q_i c_i, which turns with particle i
+                let mut torque_self = Vec3::zeros();
                 if khg > 0.0 {
-                    let mut back = res[i] * pa_area[i];
                     for &(k, phi) in &na[nas[i] as usize..nas[i + 1] as usize] {
-                        back -= res[k as usize] * (pa_area[k as usize] * phi);
+                        g += res[k as usize] * (pa_area[k as usize] * phi * khg);
                     }
-                    g -= back * khg;
+                    torque_self = (rot[i] * cref[i]).cross(&(res[i] * (-khg * pa_area[i])));
                 }
                 *a += f / mass[i];
-                *al += dir[i].cross(&g) / inertia[i];
+                *al += (dir[i].cross(&g) + torque_self) / inertia[i];
                 *th = h0 * (1.0 + if ws > 0.0 { e33 / ws } else { 0.0 });
                 f.norm_squared()
             })
@@ -746,7 +766,8 @@ impl Stage for ShellStage {
         let membrane = ell / cm;
         let s = p.inertia_factor(ell);
         let cs = (p.shear_stiffness(ell) / p.material.density).sqrt();
-        let rotation = (p.thickness * s.sqrt() / (3f64.sqrt() * cs)).min(ell * s.sqrt() / cm);
+        // the rotary equation sees the physical bending stiffness: its limit uses the physical membrane speed
+        let rotation = (p.thickness * s.sqrt() / (3f64.sqrt() * cs)).min(ell * s.sqrt() / p.material.membrane_speed());
         let name = &world.bodies[self.body].name;
         Some(if rotation < membrane {
             StepLimit { dt: rotation, reason: format!("shell rotation (shear), body {name}") }
@@ -831,6 +852,9 @@ pub struct ShellSupport {
     /// With a ramp, the held components move by `velocity × duration × ramp(t)` (a displacement-controlled
     /// load); without one, at the constant `velocity`.
     pub ramp: Option<Ramp>,
+    /// In-plane mass factor of dynamic relaxation's fictitious masses (1 with physical masses): the
+    /// reaction is computed from the force, m (a_n + f a_t).
+    pub inplane_mass_factor: f64,
     reaction: Vec3,
 }
 
@@ -850,6 +874,7 @@ impl ShellSupport {
             rotation,
             velocity: Vec3::zeros(),
             ramp: None,
+            inplane_mass_factor: 1.0,
             reaction: Vec3::zeros(),
         }
     }
@@ -915,12 +940,20 @@ impl Stage for ShellSupport {
         let idx = self.indices(n);
         let b = &mut world.bodies[self.body];
         let mut reaction = Vec3::zeros();
-        // the held particles move at a prescribed rate: what holds them balances m a (the rate's own
-        // acceleration is neglected, as loads are applied slowly)
-        for &i in &idx {
+        let fs = self.inplane_mass_factor;
+        let dir: Vec<Vec3> = {
+            let d = b.data::<ShellData>().expect("shell data");
+            idx.iter().map(|&i| d.director[i]).collect()
+        };
+        // the held particles move at a prescribed rate: what holds them balances the force on them (the
+        // rate's own acceleration is neglected, as loads are applied slowly)
+        for (k, &i) in idx.iter().enumerate() {
+            let a = b.particles.acceleration[i];
+            let an = dir[k] * a.dot(&dir[k]);
+            let f = (an + (a - an) * fs) * b.particles.mass[i];
             for c in 0..3 {
                 if self.translation[c] {
-                    reaction[c] -= b.particles.mass[i] * b.particles.acceleration[i][c];
+                    reaction[c] -= f[c];
                     b.particles.acceleration[i][c] = 0.0;
                 }
             }
@@ -1255,8 +1288,18 @@ impl Stage for ShellRelaxation {
         }
         Ok(())
     }
-    fn energy(&self, _world: &World) -> EnergyShare {
-        EnergyShare { dissipated: self.dissipated, ..Default::default() }
+    fn energy(&self, world: &World) -> EnergyShare {
+        // the fictitious in-plane mass carries kinetic energy beyond the physical ½ m v² the schedule counts
+        let b = &world.bodies[self.body];
+        let d = b.data::<ShellData>().expect("shell data");
+        let p = &b.particles;
+        let extra = (self.inplane - 1.0)
+            * reduce::sum(p.len(), |i| {
+                let v = &p.velocity[i];
+                let vt = v - d.director[i] * v.dot(&d.director[i]);
+                0.5 * p.mass[i] * vt.norm_squared()
+            });
+        EnergyShare { kinetic: extra, dissipated: self.dissipated, ..Default::default() }
     }
     fn monitors(&self, world: &World) -> Vec<(String, f64)> {
         let n = &self.name;
@@ -1280,6 +1323,7 @@ mod tests {
         let mut params = ShellParams::new(mat, 0.05);
         params.alpha = 0.0;
         params.stress_points = stress_points;
+        params.hourglass = 0.5;
         let mut world = World::new(3);
         world.bodies.push(shell_body("s", &mesh, 0.1, &params).unwrap());
         let stage = ShellStage::new(&world, 0, params).unwrap();
@@ -1335,14 +1379,17 @@ mod tests {
                     // rotate the director of i by eps about axis c
                     let mut th = Vec3::zeros();
                     th[c] = eps;
-                    let d = world.bodies[0].data_mut::<ShellData>().unwrap();
-                    let d0 = d.director[i];
-                    d.director[i] = rodrigues(&th) * d0;
+                    let set = |world: &mut World, q: Mat3| {
+                        let d = world.bodies[0].data_mut::<ShellData>().unwrap();
+                        d.rotation[i] = q;
+                        d.director[i] = q * d.normal0[i];
+                    };
+                    let q0 = world.bodies[0].data::<ShellData>().unwrap().rotation[i];
+                    set(&mut world, rodrigues(&th) * q0);
                     let (up, _, _) = energy_and_forces(&mut world, &mut stage);
-                    let d = world.bodies[0].data_mut::<ShellData>().unwrap();
-                    d.director[i] = rodrigues(&-th) * d0;
+                    set(&mut world, rodrigues(&-th) * q0);
                     let (um, _, _) = energy_and_forces(&mut world, &mut stage);
-                    world.bodies[0].data_mut::<ShellData>().unwrap().director[i] = d0;
+                    set(&mut world, q0);
                     let fd = -(up - um) / (2.0 * eps);
                     assert!(
                         (fd - m[i][c]).abs() < 1e-5 * (1.0 + m[i].norm()),
@@ -1369,5 +1416,31 @@ mod tests {
         assert!(u.abs() < 1e-20, "{u}");
         let fmax = f.iter().chain(&m).map(|v| v.norm()).fold(0.0, f64::max);
         assert!(fmax < 1e-9, "{fmax}");
+    }
+
+    #[test]
+    fn curved_shell_starts_unstressed_and_rotates_freely() {
+        let mesh = ShellMesh::revolution(Vec3::zeros(), 2, (0.0, 1.5), 6, 0.1, |s| (0.5, 0.6 * s, 1.0, 0.0)).unwrap();
+        let mat = ShellMaterial { density: 1000.0, young: 1e6, poisson: 0.3, shear_factor: 5.0 / 6.0 };
+        let mut params = ShellParams::new(mat, 0.02);
+        params.hourglass = 1.0;
+        let mut world = World::new(3);
+        world.bodies.push(shell_body("c", &mesh, 0.1, &params).unwrap());
+        let mut stage = ShellStage::new(&world, 0, params).unwrap();
+        let (u0, f0, m0) = energy_and_forces(&mut world, &mut stage);
+        let q = rodrigues(&Vec3::new(0.4, 0.9, -0.3));
+        let b = &mut world.bodies[0];
+        let d = b.data.as_deref_mut().and_then(|d| d.as_any_mut().downcast_mut::<ShellData>()).unwrap();
+        for i in 0..d.initial_position.len() {
+            b.particles.position[i] = q * d.initial_position[i];
+            d.rotation[i] = q;
+            d.director[i] = q * d.normal0[i];
+        }
+        let (u1, f1, m1) = energy_and_forces(&mut world, &mut stage);
+        for (u, f, m) in [(u0, f0, m0), (u1, f1, m1)] {
+            assert!(u.abs() < 1e-18, "{u}");
+            let fmax = f.iter().chain(&m).map(|v| v.norm()).fold(0.0, f64::max);
+            assert!(fmax < 1e-9, "{fmax}");
+        }
     }
 }

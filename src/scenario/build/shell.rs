@@ -475,7 +475,9 @@ pub(super) fn support_stages(_c: &mut Checker, world: &World, sb: ShellBuild, st
     if let Some(r) = sb.relaxation {
         stages.push(Box::new(ShellRelaxation::new(world, sb.id, r, &sb.params)));
     }
-    for s in sb.supports {
+    let factor = sb.params.inplane_mass_factor(world.bodies[sb.id].spacing);
+    for mut s in sb.supports {
+        s.inplane_mass_factor = if sb.relaxation.is_some() { factor } else { 1.0 };
         stages.push(Box::new(s));
     }
 }

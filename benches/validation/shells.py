@@ -1,0 +1,340 @@
+#!/usr/bin/env python3
+"""Shell verification study (shells.md): runs each shell case of scenarios/ at several resolutions with the
+release `fissure` binary, measures the error against its reference and the cost, and writes
+
+  docs/validation/shells_study.md   tables (particles, steps, wall time, error) per case
+  docs/validation/shell_*.png       the quantity against its reference, one curve per resolution
+  docs/validation/pullout_cylinder.csv   the pull-out cylinder's load-displacement curve (compared afterwards)
+
+Usage:  python3 benches/validation/shells.py [case ...] [--threads N] [--quick]
+Cases:  cantilever rollup sze twisted plate vibration hourglass pullout (default: all)
+Needs:  cargo build --release; pip install h5py matplotlib numpy
+"""
+import argparse, csv, re, subprocess, time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+
+ROOT = Path(__file__).resolve().parents[2]
+import os
+EXE = Path(os.environ.get("FISSURE_EXE", ROOT / "target" / "release" / "fissure"))
+OUT = ROOT / "target" / "validation"
+DOC = ROOT / "docs" / "validation"
+REF = ROOT.parent / "shared" / "reference"
+THREADS = 2
+
+
+def run(case, scenario, label, subs=(), regex=()):
+    """Runs `scenario` with text substitutions; returns (h5 path, info dict)."""
+    text = (ROOT / "scenarios" / scenario).read_text()
+    for a, b in subs:
+        assert a in text, f"`{a}` not in {scenario}"
+        text = text.replace(a, b)
+    for pat, b in regex:
+        text, n = re.subn(pat, b, text, flags=re.M)
+        assert n, f"`{pat}` not in {scenario}"
+    OUT.mkdir(parents=True, exist_ok=True)
+    stem = f"shell_{case}_{label}".replace("/", "_").replace(" ", "_")
+    toml = OUT / f"{stem}.toml"
+    toml.write_text(text)
+    h5 = OUT / f"{stem}.h5"
+    t0 = time.time()
+    subprocess.run([str(EXE), "run", str(toml), "-o", str(h5), "-q", "--threads", str(THREADS)], check=True,
+                   stdout=subprocess.DEVNULL)
+    wall = time.time() - t0
+    with h5py.File(h5) as f:
+        last = sorted(f["frames"].keys())[-1]
+        body = list(f["frames"][last].keys())[0]
+        n = f["frames"][last][body]["position"].shape[0]
+        steps = int(f.attrs["steps"])
+        mon = f["series"]["monitors"]
+        cols = [c.decode() if isinstance(c, bytes) else str(c) for c in mon.attrs["columns"]]
+        res_col = [k for k, c in enumerate(cols) if c.endswith(":residual")]
+        residual = float(mon[-1][res_col[0]]) if res_col else float("nan")
+    return h5, dict(label=label, particles=n, steps=steps, wall=wall, rate=n * steps / wall, residual=residual)
+
+
+def final(h5, frame=-1):
+    """(initial positions, displacements, normals) of the body in a frame."""
+    with h5py.File(h5) as f:
+        key = sorted(f["frames"].keys())[frame]
+        g = f["frames"][key]
+        b = g[list(g.keys())[0]]
+        x, u, n = b["position"][:], b["displacement"][:], b["normal"][:]
+    return x - u, u, n
+
+
+def row_mean(h5, pick, frame=-1):
+    x0, u, _ = final(h5, frame)
+    sel = pick(x0)
+    assert sel.any()
+    return u[sel].mean(axis=0)
+
+
+def table(rows, cols):
+    head = "| " + " | ".join(["resolution", "particles", "steps", "wall time [s]", "particle-steps/s", "residual"] + cols) + " |"
+    lines = [head, "|" + " --- |" * (6 + len(cols))]
+    for r in rows:
+        lines.append(f"| {r['label']} | {r['particles']} | {r['steps']} | {r['wall']:.1f} | {r['rate']:.3g} | "
+                     f"{r['residual']:.1e} | " + " | ".join(r[c] for c in cols) + " |")
+    return "\n".join(lines)
+
+
+def pct(a, b):
+    return f"{100 * (a / b - 1):+.2f} %"
+
+
+# ---------------------------------------------------------------------------------------------------- cases
+def cantilever(quick):
+    """Linear cantilever, Sze geometry, small tip load: beam theory P L³/(3 E I)."""
+    rows, exact = [], 1e-3 * 1000 / 300
+    for dx in ([0.5, 0.25] if quick else [0.5, 0.25, 0.125]):
+        h5, info = run("cantilever", "shell_cantilever_shear.toml", f"dx={dx}",
+                       subs=[("value = [0.0, 0.0, 4.0]", "value = [0.0, 0.0, 1e-3]")],
+                       regex=[(r"^spacing = .*$", f"spacing = {dx}")])
+        w = row_mean(h5, lambda x: np.abs(x[:, 0] - 10) < 1e-6)[2]
+        info.update(w=f"{w:.5e}", error=pct(w, exact))
+        rows.append(info)
+    return "Linear cantilever (L = 10, h = 0.1, tip load 1e-3; beam theory 3.3333e-3)", table(rows, ["w", "error"]), None
+
+
+def sze(quick):
+    """Sze §3.1: large-deflection cantilever under end shear, one relaxation per load level."""
+    ref = np.loadtxt(REF / "sze31_cantilever_shear.csv", delimiter=",", skiprows=3)
+    rows, curves = [], {}
+    levels = ref[:, 0] if not quick else ref[[2, 5], 0]
+    for dx in ([0.5] if quick else [1.0, 0.5, 0.25]):
+        pts = []
+        for lv in levels:
+            h5, info = run("sze", "shell_cantilever_shear.toml", f"dx={dx}_P={lv}",
+                           subs=[("value = [0.0, 0.0, 4.0]", f"value = [0.0, 0.0, {4.0 * lv}]")],
+                           regex=[(r"^spacing = .*$", f"spacing = {dx}")])
+            u = row_mean(h5, lambda x: np.abs(x[:, 0] - 10) < 1e-6)
+            r = ref[np.isclose(ref[:, 0], lv)][0]
+            pts.append((lv, -u[0], u[2]))
+            info.update(label=f"Δx = {dx}, P/Pmax = {lv}", u=f"{-u[0]:.3f} ({pct(-u[0], r[1])})",
+                        w=f"{u[2]:.3f} ({pct(u[2], r[2])})")
+            rows.append(info)
+        curves[dx] = np.array(pts)
+    fig, ax = plt.subplots(figsize=(5, 4))
+    ax.plot(ref[:, 1], ref[:, 0], "ko", label="Sze −u (ref)")
+    ax.plot(ref[:, 2], ref[:, 0], "ks", label="Sze w (ref)")
+    for dx, c in curves.items():
+        ax.plot(c[:, 1], c[:, 0], "-", label=f"−u, Δx = {dx}")
+        ax.plot(c[:, 2], c[:, 0], "--", label=f"w, Δx = {dx}")
+    ax.set_xlabel("tip displacement"); ax.set_ylabel("P / Pmax"); ax.legend(fontsize=7)
+    fig.tight_layout(); fig.savefig(DOC / "shell_sze_cantilever.png", dpi=120)
+    return ("Cantilever under end shear (Sze et al. 2004 §3.1): −u and w at the tip against the reference",
+            table(rows, ["u", "w"]), "shell_sze_cantilever.png")
+
+
+def rollup(quick):
+    """Sze §3.2: roll-up by an end moment; exact arc of radius EI/M."""
+    rows, L, EI = [], 12.0, 100.0
+    mmax = 2 * np.pi * EI / L
+    fracs = [0.25, 1.0] if quick else [0.1, 0.25, 0.5, 0.75, 1.0]
+    for dx in ([0.25] if quick else [1.0, 0.5, 0.25]):
+        for fr in fracs:
+            h5, info = run("rollup", "shell_rollup.toml", f"dx={dx}_M={fr}",
+                           subs=[("value = [0.0, -52.35987755982988, 0.0]", f"value = [0.0, {-mmax * fr!r}, 0.0]")],
+                           regex=[(r"^spacing = .*$", f"spacing = {dx}"), (r"^end_time = .*$", "end_time = 100.0"),
+                                  (r"^ramp_time = .*$", "ramp_time = 50.0")])
+            u = row_mean(h5, lambda x: np.abs(x[:, 0] - L) < 1e-6)
+            rho = EI / (mmax * fr)
+            ue, we = rho * np.sin(L / rho) - L, rho * (1 - np.cos(L / rho))
+            err = np.hypot(u[0] - ue, u[2] - we) / L
+            info.update(label=f"Δx = {dx}, M/Mmax = {fr}", u=f"{u[0]:.4f} (exact {ue:.4f})",
+                        w=f"{u[2]:.4f} (exact {we:.4f})", error=f"{100 * err:.2f} % of L")
+            rows.append(info)
+    return ("Roll-up by an end moment (Sze et al. 2004 §3.2): tip against the exact arc; error = distance / L",
+            table(rows, ["u", "w", "error"]), None)
+
+
+def twisted(quick):
+    """MacNeal–Harder twisted beam, both thicknesses and load directions, and the paper's variant."""
+    cases = [("0.32", "in-plane", 1.0, 5.424e-3, "29.0e6"), ("0.32", "out-of-plane", 1.0, 1.754e-3, "29.0e6"),
+             ("0.0032", "in-plane", 1e-6, 5.256e-3, "29.0e6"), ("0.0032", "out-of-plane", 1e-6, 1.294e-3, "29.0e6"),
+             ("0.032", "paper variant (in-plane)", 0.2, 0.1084, "290e6")]
+    if quick:
+        cases = cases[:2]
+    rows = []
+    for t, direction, p, refv, e in cases:
+        load = f"[0.0, {p}, 0.0]" if "in-plane" in direction else f"[0.0, 0.0, {p}]"
+        comp = 1 if "in-plane" in direction else 2
+        for dx in ([0.275] if quick else [0.275, 0.1375, 0.06875]):
+            h5, info = run("twisted", "shell_twisted_beam.toml", f"t={t}_{direction[:3]}_dx={dx}",
+                           subs=[("thickness = 0.32", f"thickness = {t}"), ("value = [0.0, 1.0, 0.0]", f"value = {load}"),
+                                 ("young = 29.0e6", f"young = {e}")],
+                           regex=[(r"^spacing = .*$", f"spacing = {dx}"),
+                                  (r"^end_time = .*$", f"end_time = {dict([('0.32', 2.0), ('0.032', 8.0), ('0.0032', 250.0)])[t]}")])
+            u = row_mean(h5, lambda x: np.abs(x[:, 0] - 12) < 1e-6)
+            info.update(label=f"t = {t}, {direction}, Δx = {dx}", tip=f"{u[comp]:.4e} (ref {refv:.4e})",
+                        error=pct(u[comp], refv))
+            rows.append(info)
+    return ("Twisted beam (MacNeal & Harder 1985; paper §3.1 variant with P = 0.2 N)",
+            table(rows, ["tip", "error"]), None)
+
+
+def plate(quick):
+    """Clamped plate under a small uniform pressure: w = 0.00126 q a⁴ / D."""
+    exact, rows = 0.00126 * 1000 / 18315.0, []
+    for k in ([10, 20] if quick else [10, 20, 40]):
+        h5, info = run("plate", "shell_plate_static.toml", f"a/{k}", regex=[(r"^spacing = .*$", f"spacing = {1.0 / k}")])
+        x0, u, _ = final(h5)
+        c = np.argmin(np.linalg.norm(x0 - [0.5, 0.5, 0.0], axis=1))
+        w = -u[c, 2]
+        info.update(w=f"{w:.4e}", error=pct(w, exact))
+        rows.append(info)
+    return "Clamped square plate, q = 1 kPa (plate theory 6.880e-5 m)", table(rows, ["w", "error"]), None
+
+
+def vibration(quick):
+    """Free vibration of the clamped plate after a pressure step, no viscosity: first frequency (Leissa
+    551.4 rad/s) from the centre deflection's period, and the energy drift over 10 periods."""
+    rows = []
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    for k in ([10] if quick else [10, 20, 40]):
+        for inertia in (["physical"] if k != 20 else ["physical", "auto"]):
+            subs = [('relaxation = "kinetic"\n', f'rotary_inertia = "{inertia}"\n'),
+                    ("end_time = 0.1 ", "end_time = 0.12 "), ("series_interval = 0.001", "series_interval = 2e-5")]
+            h5, info = run("vibration", "shell_plate_static.toml", f"a/{k}_{inertia}", subs=subs,
+                           regex=[(r"^spacing = .*$", f"spacing = {1.0 / k}"), (r"^output_interval = .*$", "output_interval = 0.12")])
+            with h5py.File(h5) as f:
+                e = f["series"]["energy"][:]
+                mon = f["series"]["monitors"]
+            # centre deflection from the probe-free series: use kinetic energy minima (twice per period)
+            t, ke = e[:, 0], e[:, 1]
+            mins = [i for i in range(1, len(ke) - 1) if ke[i] < ke[i - 1] and ke[i] <= ke[i + 1] and ke[i] < 0.2 * ke.max()]
+            # kinetic energy is zero twice per period: at the extremes of the oscillation
+            if len(mins) >= 3:
+                period = 2 * (t[mins[-1]] - t[mins[0]]) / (len(mins) - 1)
+                omega = 2 * np.pi / period
+            else:
+                omega = float("nan")
+            work = np.abs(e[:, 4]).max()
+            drift = np.abs(e[:, 5]).max() / work
+            info.update(label=f"a/{k}, {inertia} rotary inertia", omega=f"{omega:.1f} ({pct(omega, 551.4)})")
+            info["drift (of max work)"] = f"{drift:.2e}"
+            rows.append(info)
+            ax.plot(t * 1e3, ke, label=f"a/{k} {inertia}")
+    ax.set_xlabel("t [ms]"); ax.set_ylabel("kinetic energy [J]"); ax.legend(fontsize=7)
+    fig.tight_layout(); fig.savefig(DOC / "shell_plate_vibration.png", dpi=120)
+    return ("Clamped plate free vibration (ω₁ = 551.4 rad/s; energy balance error over 10 periods, no viscosity)",
+            table(rows, ["omega", "drift (of max work)"]), "shell_plate_vibration.png")
+
+
+def hourglass(quick):
+    """Stress points against nodal integration on the clamped plate (static, a/20)."""
+    rows, exact = [], 0.00126 * 1000 / 18315.0
+    for sp in ("true", "false"):
+        h5, info = run("hourglass", "shell_plate_static.toml", f"stress_points={sp}",
+                       subs=[("alpha = 0.0\n", f"alpha = 0.0\nstress_points = {sp}\n")])
+        x0, u, n = final(h5)
+        c = np.argmin(np.linalg.norm(x0 - [0.5, 0.5, 0.0], axis=1))
+        # roughness: deviation of each particle's deflection from the mean of its 4 lattice neighbours
+        k = int(round(np.sqrt(len(x0)))) - 1
+        w = u[:, 2].reshape(k + 1, k + 1)
+        rough = np.abs(w[1:-1, 1:-1] - 0.25 * (w[2:, 1:-1] + w[:-2, 1:-1] + w[1:-1, 2:] + w[1:-1, :-2])).max() / np.abs(w).max()
+        info.update(label=f"stress points = {sp}", w=f"{-u[c, 2]:.4e} ({pct(-u[c, 2], exact)})", rough=f"{rough:.3e}")
+        rows.append(info)
+    for sp in ("true", "false"):
+        # dynamic: the pressure step without relaxation or viscosity, 10 periods
+        subs = [("alpha = 0.0\n", f"alpha = 0.0\nstress_points = {sp}\n"), ('relaxation = "kinetic"\n', ""),
+                ("end_time = 0.1 ", "end_time = 0.12 ")]
+        h5, info = run("hourglass", "shell_plate_static.toml", f"dynamic_stress_points={sp}", subs=subs,
+                       regex=[(r"^output_interval = .*$", "output_interval = 0.03")])
+        roughs = []
+        for fr in range(5):
+            x0, u, n = final(h5, fr)
+            k = int(round(np.sqrt(len(x0)))) - 1
+            w = u[:, 2].reshape(k + 1, k + 1)
+            if np.abs(w).max() == 0:
+                continue
+            roughs.append(np.abs(w[1:-1, 1:-1] - 0.25 * (w[2:, 1:-1] + w[:-2, 1:-1] + w[1:-1, 2:] + w[1:-1, :-2])).max() / np.abs(w).max())
+        info.update(label=f"dynamic (10 periods), stress points = {sp}", w="–", rough=" → ".join(f"{r:.2e}" for r in roughs))
+        rows.append(info)
+    return ("Hourglass control: stress points vs nodal integration (clamped plate a/20, static by relaxation and a"
+            " free vibration after a pressure step sampled every 30 ms; roughness = max |w − mean of 4 neighbours| / max |w|)",
+            table(rows, ["w", "rough"]), None)
+
+
+def pullout(quick):
+    """Pull-out cylinder (octant, displacement control of A): P/Pmax against the radial displacements of
+    A, B and C, written as a CSV at the requested load levels (reference held for review)."""
+    R, Lh, pmax = 4.953, 5.175, 40000.0
+    dx = 0.5 if quick else 0.25
+    h5, info = run("pullout", "shell_pullout_cylinder.toml", f"dx={dx}", regex=[(r"^spacing = .*$", f"spacing = {dx}")])
+    with h5py.File(h5) as f:
+        mon = f["series"]["monitors"]
+        cols = [c.decode() if isinstance(c, bytes) else str(c) for c in mon.attrs["columns"]]
+        m = mon[:]
+        rx = [k for k, c in enumerate(cols) if c.startswith("support[3]") and c.endswith("reaction_x")][0]
+        tm, react = m[:, 0], m[:, rx]
+        keys = sorted(f["frames"].keys())
+        t_frames = [float(f["frames"][k].attrs["time"]) for k in keys]
+    pts = []
+    for k in range(len(keys)):
+        x0, u, _ = final(h5, k)
+        radial = lambda i: u[i, :2].dot(x0[i, :2]) / np.linalg.norm(x0[i, :2])
+        near = lambda p: int(np.argmin(np.linalg.norm(x0 - np.array(p), axis=1)))
+        a, b, c = near([R, 0, 0]), near([0, R, 0]), near([0, R, Lh])
+        p = 4.0 * np.interp(t_frames[k], tm, react)
+        pts.append((p / pmax, radial(a), radial(b), radial(c)))
+    pts = np.array(pts)
+    levels = [0.05, 0.1, 0.15, 0.2] + [round(0.1 * i, 1) for i in range(3, 11)]
+    out = []
+    for lv in levels:
+        # first crossing of the level along the path
+        idx = np.nonzero(pts[:, 0] >= lv)[0]
+        if len(idx) == 0 or idx[0] == 0:
+            out.append((lv, float("nan"), float("nan"), float("nan")))
+            continue
+        j = idx[0]
+        s = (lv - pts[j - 1, 0]) / (pts[j, 0] - pts[j - 1, 0])
+        out.append((lv, *((1 - s) * pts[j - 1, 1:] + s * pts[j, 1:])))
+    with open(DOC / "pullout_cylinder.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        fh.write(f"# fissure pull-out cylinder, octant, spacing {dx}, displacement control of A; radial displacements\n")
+        w.writerow(["P_over_Pmax", "w_A", "w_B", "w_C"])
+        for r in out:
+            w.writerow([f"{r[0]:.2f}"] + [f"{v:.5f}" for v in r[1:]])
+    fig, ax = plt.subplots(figsize=(5, 4))
+    for k, name in ((1, "A"), (2, "B"), (3, "C")):
+        ax.plot(pts[:, k], pts[:, 0], "-o", ms=2, label=name)
+    ax.set_xlabel("radial displacement"); ax.set_ylabel("P / Pmax"); ax.legend()
+    fig.tight_layout(); fig.savefig(DOC / "shell_pullout_cylinder.png", dpi=120)
+    info.update(label=f"octant Δx = {dx}", pmax_reached=f"{pts[:, 0].max():.3f}")
+    return ("Pull-out cylinder (load-displacement curve in pullout_cylinder.csv)", table([info], ["pmax_reached"]),
+            "shell_pullout_cylinder.png")
+
+
+CASES = dict(cantilever=cantilever, sze=sze, rollup=rollup, twisted=twisted, plate=plate, vibration=vibration,
+             hourglass=hourglass, pullout=pullout)
+
+
+def main():
+    global THREADS
+    ap = argparse.ArgumentParser()
+    ap.add_argument("cases", nargs="*", default=list(CASES))
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--quick", action="store_true", help="coarse resolutions only")
+    a = ap.parse_args()
+    THREADS = a.threads
+    DOC.mkdir(parents=True, exist_ok=True)
+    for name in a.cases:
+        title, tab, png = CASES[name](a.quick)
+        text = f"### {title}\n\n{tab}\n" + (f"\n![{name}]({png})\n" if png else "")
+        (DOC / f"shell_{name}.md").write_text(text)
+        print(text)
+    parts = [(DOC / f"shell_{n}.md").read_text() for n in CASES if (DOC / f"shell_{n}.md").exists()]
+    (DOC / "shells_study.md").write_text(
+        "# Shell study (generated by `python3 benches/validation/shells.py`)\n\n"
+        "Wall times on the 2-core development machine; compare within a table.\n\n" + "\n".join(parts))
+
+
+if __name__ == "__main__":
+    main()
