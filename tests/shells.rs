@@ -100,3 +100,56 @@ fn clamped_plate_centre_deflection_coarse() {
     let exact = 0.00126 * 1000.0 / (200e9 * 1e-6 / (12.0 * (1.0 - 0.09)));
     assert!((w / exact - 1.0).abs() < 0.05, "centre {w:e} vs {exact:e}");
 }
+
+/// The Sze §3.1 scenario at a coarser spacing and a given load fraction; returns the tip's (−u, w).
+fn sze_tip(spacing: f64, fraction: f64) -> (f64, f64) {
+    let text = std::fs::read_to_string(repo_path("scenarios/shell_cantilever_shear.toml"))
+        .unwrap()
+        .replace("spacing = 0.25", &format!("spacing = {spacing}"))
+        .replace("value = [0.0, 0.0, 4.0]", &format!("value = [0.0, 0.0, {}]", 4.0 * fraction));
+    let mut s = scene(&text);
+    run_to(&mut s, 60.0);
+    let u = row_displacement(&s, 10.0);
+    (-u.x, u.z)
+}
+
+#[test]
+fn large_deflection_cantilever_within_two_percent_of_sze() {
+    // shells.md §2 / sze31_cantilever_shear.csv: P/Pmax, −u, w
+    for (fraction, u_ref, w_ref) in [(0.4, 1.184, 4.292), (1.0, 3.286, 6.698)] {
+        let (u, w) = sze_tip(0.5, fraction);
+        assert!((u / u_ref - 1.0).abs() < 0.02, "P/Pmax {fraction}: −u {u} vs {u_ref}");
+        assert!((w / w_ref - 1.0).abs() < 0.02, "P/Pmax {fraction}: w {w} vs {w_ref}");
+    }
+}
+
+#[test]
+fn clamped_plate_first_frequency_and_energy_drift() {
+    // a pressure step on the plate at rest, no relaxation, no viscosity: 10 periods of free vibration about
+    // the static shape. ω₁ = 551.4 rad/s (Leissa); a/20 measured −1.7 % (a/40 −0.8 %).
+    let text = std::fs::read_to_string(repo_path("scenarios/shell_plate_static.toml"))
+        .unwrap()
+        .replace("relaxation = \"kinetic\"\n", "");
+    let mut s = scene(&text);
+    let (mut t, mut last, mut falling, mut minima) = (0.0, 0.0, false, Vec::new());
+    let mut max_work: f64 = 0.0;
+    let mut max_err: f64 = 0.0;
+    while t < 0.115 {
+        s.step_until(0.115).unwrap();
+        t = s.world.time;
+        let e = s.energies();
+        // kinetic energy passes through zero twice per period, at the extremes of the motion
+        if e.kinetic > last && falling {
+            minima.push(t);
+        }
+        falling = e.kinetic < last;
+        last = e.kinetic;
+        max_work = max_work.max(e.external_work.abs());
+        max_err = max_err.max(e.balance().abs());
+    }
+    assert!(minima.len() >= 15, "{minima:?}");
+    let period = 2.0 * (minima[minima.len() - 1] - minima[0]) / (minima.len() - 1) as f64;
+    let omega = 2.0 * std::f64::consts::PI / period;
+    assert!((omega / 551.4 - 1.0).abs() < 0.02, "ω₁ = {omega}");
+    assert!(max_err < 0.01 * max_work, "energy drift {max_err:e} of {max_work:e}");
+}

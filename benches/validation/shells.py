@@ -142,16 +142,29 @@ def rollup(quick):
             h5, info = run("rollup", "shell_rollup.toml", f"dx={dx}_M={fr}",
                            subs=[("value = [0.0, -52.35987755982988, 0.0]", f"value = [0.0, {-mmax * fr!r}, 0.0]")],
                            regex=[(r"^spacing = .*$", f"spacing = {dx}"), (r"^end_time = .*$", "end_time = 100.0"),
-                                  (r"^ramp_time = .*$", "ramp_time = 50.0")])
-            u = row_mean(h5, lambda x: np.abs(x[:, 0] - L) < 1e-6)
+                                  (r"^ramp_time = .*$", "ramp_time = 50.0"), (r"^output_interval = .*$", "output_interval = 5.0")])
             rho = EI / (mmax * fr)
             ue, we = rho * np.sin(L / rho) - L, rho * (1 - np.cos(L / rho))
-            err = np.hypot(u[0] - ue, u[2] - we) / L
+            # the best-converged frame once the full moment is on (the final one unless the hold goes unstable)
+            with h5py.File(h5) as f:
+                keys = sorted(f["frames"].keys())
+                times = np.array([float(f["frames"][k].attrs["time"]) for k in keys])
+                mon = f["series"]["monitors"]
+                cols = [c.decode() if isinstance(c, bytes) else str(c) for c in mon.attrs["columns"]]
+                m = mon[:]
+                res = np.interp(times, m[:, 0], m[:, cols.index("relaxation:strip:residual")])
+            after = [k for k in range(len(keys)) if times[k] >= 50.0]
+            best = min(after, key=lambda k: res[k])
+            tip = lambda x: np.abs(x[:, 0] - L) < 1e-6
+            u, uf = row_mean(h5, tip, best), row_mean(h5, tip, -1)
+            err, errf = np.hypot(u[0] - ue, u[2] - we) / L, np.hypot(uf[0] - ue, uf[2] - we) / L
             info.update(label=f"Δx = {dx}, M/Mmax = {fr}", u=f"{u[0]:.4f} (exact {ue:.4f})",
-                        w=f"{u[2]:.4f} (exact {we:.4f})", error=f"{100 * err:.2f} % of L")
+                        w=f"{u[2]:.4f} (exact {we:.4f})", error=f"{100 * err:.2f} % of L at t = {times[best]:.0f} (residual {res[best]:.1e})",
+                        final=f"{100 * errf:.2f} % of L")
             rows.append(info)
-    return ("Roll-up by an end moment (Sze et al. 2004 §3.2): tip against the exact arc; error = distance / L",
-            table(rows, ["u", "w", "error"]), None)
+    return ("Roll-up by an end moment (Sze et al. 2004 §3.2): tip against the exact arc; error = distance / L, at the"
+            " best-converged frame after the moment is fully on, and at the end of the 50 s hold",
+            table(rows, ["u", "w", "error", "final"]), None)
 
 
 def twisted(quick):
@@ -165,7 +178,7 @@ def twisted(quick):
     for t, direction, p, refv, e in cases:
         load = f"[0.0, {p}, 0.0]" if "in-plane" in direction else f"[0.0, 0.0, {p}]"
         comp = 1 if "in-plane" in direction else 2
-        for dx in ([0.275] if quick else [0.275, 0.1375, 0.06875]):
+        for dx in ([0.275] if quick else [0.55, 0.275, 0.1375]):
             h5, info = run("twisted", "shell_twisted_beam.toml", f"t={t}_{direction[:3]}_dx={dx}",
                            subs=[("thickness = 0.32", f"thickness = {t}"), ("value = [0.0, 1.0, 0.0]", f"value = {load}"),
                                  ("young = 29.0e6", f"young = {e}")],
