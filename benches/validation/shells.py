@@ -43,9 +43,12 @@ def run(case, scenario, label, subs=(), regex=()):
     toml.write_text(text)
     h5 = OUT / f"{stem}.h5"
     t0 = time.time()
-    subprocess.run([str(EXE), "run", str(toml), "-o", str(h5), "-q", "--threads", str(THREADS)], check=True,
-                   stdout=subprocess.DEVNULL)
+    p = subprocess.run([str(EXE), "run", str(toml), "-o", str(h5), "-q", "--threads", str(THREADS)],
+                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     wall = time.time() - t0
+    if p.returncode != 0:
+        msg = [l for l in p.stderr.splitlines() if "failed" in l or "unstable" in l][:1]
+        raise RunFailed(label, msg[0] if msg else p.stderr.strip()[-200:], wall)
     with h5py.File(h5) as f:
         last = sorted(f["frames"].keys())[-1]
         body = list(f["frames"][last].keys())[0]
@@ -56,6 +59,12 @@ def run(case, scenario, label, subs=(), regex=()):
         res_col = [k for k, c in enumerate(cols) if c.endswith(":residual")]
         residual = float(mon[-1][res_col[0]]) if res_col else float("nan")
     return h5, dict(label=label, particles=n, steps=steps, wall=wall, rate=n * steps / wall, residual=residual)
+
+
+class RunFailed(Exception):
+    def __init__(self, label, message, wall):
+        super().__init__(message)
+        self.label, self.message, self.wall = label, message, wall
 
 
 def final(h5, frame=-1):
@@ -139,10 +148,15 @@ def rollup(quick):
     fracs = [0.25, 1.0] if quick else [0.1, 0.25, 0.5, 0.75, 1.0]
     for dx in ([0.25] if quick else [1.0, 0.5, 0.25]):
         for fr in fracs:
-            h5, info = run("rollup", "shell_rollup.toml", f"dx={dx}_M={fr}",
+            try:
+                h5, info = run("rollup", "shell_rollup.toml", f"dx={dx}_M={fr}",
                            subs=[("value = [0.0, -52.35987755982988, 0.0]", f"value = [0.0, {-mmax * fr!r}, 0.0]")],
                            regex=[(r"^spacing = .*$", f"spacing = {dx}"), (r"^end_time = .*$", "end_time = 100.0"),
                                   (r"^ramp_time = .*$", "ramp_time = 50.0"), (r"^output_interval = .*$", "output_interval = 5.0")])
+            except RunFailed as e:
+                rows.append(dict(label=f"Δx = {dx}, M/Mmax = {fr}", particles="–", steps="–", wall=e.wall, rate=float("nan"),
+                                 residual=float("nan"), u="–", w="–", error="–", final=f"run failed: {e.message}"))
+                continue
             rho = EI / (mmax * fr)
             ue, we = rho * np.sin(L / rho) - L, rho * (1 - np.cos(L / rho))
             # the best-converged frame once the full moment is on (the final one unless the hold goes unstable)
