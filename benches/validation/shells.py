@@ -193,11 +193,16 @@ def twisted(quick):
         load = f"[0.0, {p}, 0.0]" if "in-plane" in direction else f"[0.0, 0.0, {p}]"
         comp = 1 if "in-plane" in direction else 2
         for dx in ([0.275] if quick else [0.55, 0.275, 0.1375]):
-            h5, info = run("twisted", "shell_twisted_beam.toml", f"t={t}_{direction[:3]}_dx={dx}",
+            try:
+                h5, info = run("twisted", "shell_twisted_beam.toml", f"t={t}_{direction[:3]}_dx={dx}",
                            subs=[("thickness = 0.32", f"thickness = {t}"), ("value = [0.0, 1.0, 0.0]", f"value = {load}"),
                                  ("young = 29.0e6", f"young = {e}")],
                            regex=[(r"^spacing = .*$", f"spacing = {dx}"),
                                   (r"^end_time = .*$", f"end_time = {dict([('0.32', 2.0), ('0.032', 8.0), ('0.0032', 250.0)])[t]}")])
+            except RunFailed as e:
+                rows.append(dict(label=f"t = {t}, {direction}, Δx = {dx}", particles="–", steps="–", wall=e.wall,
+                                 rate=float("nan"), residual=float("nan"), tip="–", error=f"run failed: {e.message}"))
+                continue
             u = row_mean(h5, lambda x: np.abs(x[:, 0] - 12) < 1e-6)
             info.update(label=f"t = {t}, {direction}, Δx = {dx}", tip=f"{u[comp]:.4e} (ref {refv:.4e})",
                         error=pct(u[comp], refv))
