@@ -293,6 +293,8 @@ struct Flux {
     energy: [f64; 3],
     power: f64,
     e33: f64,
+    /// Largest principal curvature of the current surface here.
+    curvature: f64,
 }
 
 /// The shell's internal forces and the integration of its rotations.
@@ -321,6 +323,10 @@ pub struct ShellStage {
     energy: [f64; 4],
     dissipated: f64,
     orthonormality: f64,
+    /// Largest principal curvature of the initial surface over the stress points, 1/m.
+    curvature: f64,
+    /// The same on the current surface, at the last evaluation.
+    current_curvature: f64,
 }
 
 impl std::fmt::Debug for ShellStage {
@@ -487,6 +493,16 @@ impl ShellStage {
                     .sum()
             })
             .collect();
+        // initial curvature b_αβ = A_α·D_,β (orthonormal components): membrane stiffness acts on the normal
+        // translation through it (a ring's breathing mode, ω = c_m/R)
+        let curvature = reference
+            .iter()
+            .map(|r| {
+                let b = r.lambda * sym(&strain_bending(&r.a, &r.da)) * r.lambda;
+                let e = b.symmetric_eigenvalues();
+                e[0].abs().max(e[1].abs())
+            })
+            .fold(0.0, f64::max);
         let np = reference.len();
         Ok(Self {
             name: format!("shell:{}", b.name),
@@ -509,6 +525,8 @@ impl ShellStage {
             energy: [0.0; 4],
             dissipated: 0.0,
             orthonormality: 0.0,
+            curvature,
+            current_curvature: curvature,
         })
     }
 
@@ -619,6 +637,11 @@ impl ShellStage {
                 energy: energy.map(|en| en * w),
                 power,
                 e33: -nu / (1.0 - nu) * (e[(0, 0)] + e[(1, 1)]),
+                curvature: {
+                    let b = to_orth(sym(&strain_bending(&k.a, &k.da)));
+                    let ev = b.symmetric_eigenvalues();
+                    ev[0].abs().max(ev[1].abs())
+                },
             };
         });
         // 2. hourglass residuals r_i = Q_i c_i − d^h(X_i)
@@ -685,6 +708,8 @@ impl ShellStage {
         for c in 0..3 {
             self.energy[c] = reduce::sum(flux.len(), |p| flux[p].energy[c]);
         }
+        // max is order independent: deterministic whatever the thread count
+        self.current_curvature = flux.par_iter().map(|f| f.curvature).reduce(|| 0.0, f64::max);
         self.dissipated += dt * reduce::sum(flux.len(), |p| flux[p].power);
     }
 }
@@ -768,12 +793,22 @@ impl Stage for ShellStage {
         let cs = (p.shear_stiffness(ell) / p.material.density).sqrt();
         // the rotary equation sees the physical bending stiffness: its limit uses the physical membrane speed
         let rotation = (p.thickness * s.sqrt() / (3f64.sqrt() * cs)).min(ell * s.sqrt() / p.material.membrane_speed());
-        let name = &world.bodies[self.body].name;
-        Some(if rotation < membrane {
-            StepLimit { dt: rotation, reason: format!("shell rotation (shear), body {name}") }
+        // with fictitious in-plane masses, the normal translation (physical mass) still feels the membrane
+        // stiffness through the curvature: ω = c_m κ
+        let kappa = self.curvature.max(self.current_curvature);
+        let curved = if p.relaxation_masses && kappa > 0.0 {
+            1.0 / (p.material.membrane_speed() * kappa)
         } else {
-            StepLimit { dt: membrane, reason: format!("shell membrane, body {name}") }
-        })
+            f64::INFINITY
+        };
+        let name = &world.bodies[self.body].name;
+        let limits = [
+            (membrane, "shell membrane"),
+            (rotation, "shell rotation (shear)"),
+            (curved, "shell membrane through curvature (relaxation masses)"),
+        ];
+        let (dt, what) = limits.into_iter().min_by(|a, b| a.0.total_cmp(&b.0)).expect("three limits");
+        Some(StepLimit { dt, reason: format!("{what}, body {name}") })
     }
     fn after_drift(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
         let dt = ctx.dt;
