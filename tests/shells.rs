@@ -153,3 +153,36 @@ fn clamped_plate_first_frequency_and_energy_drift() {
     assert!((omega / 551.4 - 1.0).abs() < 0.02, "ω₁ = {omega}");
     assert!(max_err < 0.01 * max_work, "energy drift {max_err:e} of {max_work:e}");
 }
+
+#[test]
+fn shell_from_an_obj_file_matches_the_generated_plate() {
+    // a 1 m square plate as a 4 × 4-cell OBJ (users' own geometry) loads and gives the same particles and
+    // total area (mass) as the built-in rectangle
+    let dir = tempfile::tempdir().unwrap();
+    let mut obj = String::new();
+    for j in 0..5 {
+        for i in 0..5 {
+            obj += &format!("v {} {} 0\n", i as f64 * 0.25, j as f64 * 0.25);
+        }
+    }
+    for j in 0..4 {
+        for i in 0..4 {
+            let a = j * 5 + i + 1;
+            obj += &format!("f {} {} {} {}\n", a, a + 1, a + 6, a + 5);
+        }
+    }
+    std::fs::write(dir.path().join("plate.obj"), obj).unwrap();
+    let text = std::fs::read_to_string(repo_path("scenarios/shell_plate_static.toml")).unwrap();
+    let from_file = text.replace("spacing = 0.05", "spacing = 0.25").replace(
+        r#"shape = { type = "rectangle", corner = [0.0, 0.0, 0.0], edges = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] }"#,
+        r#"shape = { type = "file", path = "plate.obj" }"#,
+    );
+    let path = dir.path().join("plate.toml");
+    std::fs::write(&path, &from_file).unwrap();
+    let s = fissure::scenario::load_file(&path).unwrap_or_else(|e| panic!("{e}"));
+    let generated = scene(&text.replace("spacing = 0.05", "spacing = 0.25"));
+    let (a, b) = (&s.world.bodies[0].particles, &generated.world.bodies[0].particles);
+    assert_eq!(a.len(), 25);
+    assert_eq!(a.len(), b.len());
+    assert!((a.total_mass() - b.total_mass()).abs() < 1e-9 * b.total_mass());
+}
