@@ -186,3 +186,39 @@ fn shell_from_an_obj_file_matches_the_generated_plate() {
     assert_eq!(a.len(), b.len());
     assert!((a.total_mass() - b.total_mass()).abs() < 1e-9 * b.total_mass());
 }
+
+/// Mean final displacement of the particles whose initial x is `x`, for scenario text `text` run to `t`.
+fn tip_after(text: &str, t: f64, x: f64) -> sph_core::Vec3 {
+    let mut s = scene(text);
+    run_to(&mut s, t);
+    row_displacement(&s, x)
+}
+
+#[test]
+fn twisted_beam_thick_coarse() {
+    // MacNeal–Harder, t = 0.32 (shells.md §1), loads named after the loaded (tip) section: along its width
+    // (global z here) 5.424e-3, normal to it (global y) 1.754e-3. Measured: Δx 0.55 +0.26 %, Δx 0.275 +1.30 %.
+    let base = std::fs::read_to_string(repo_path("scenarios/shell_twisted_beam.toml")).unwrap();
+    let tip_width = base
+        .replace("spacing = 0.1375", "spacing = 0.55")
+        .replace("value = [0.0, 1.0, 0.0]", "value = [0.0, 0.0, 1.0]");
+    let w = tip_after(&tip_width, 2.0, 12.0).z;
+    assert!((w / 5.424e-3 - 1.0).abs() < 0.01, "tip-width load: {w:e}");
+    let tip_normal = base.replace("spacing = 0.1375", "spacing = 0.275");
+    let v = tip_after(&tip_normal, 2.0, 12.0).y;
+    assert!((v / 1.754e-3 - 1.0).abs() < 0.02, "tip-normal load: {v:e}");
+}
+
+#[test]
+fn rollup_half_moment_on_the_exact_arc() {
+    // Sze §3.2 at M = Mmax/2 (a half circle, radius EI/M = 12/π) at Δx = 0.5: measured 0.38 % of L
+    let text = std::fs::read_to_string(repo_path("scenarios/shell_rollup.toml"))
+        .unwrap()
+        .replace("spacing = 0.25", "spacing = 0.5")
+        .replace("value = [0.0, -52.35987755982988, 0.0]", "value = [0.0, -26.17993877991494, 0.0]");
+    let u = tip_after(&text, 80.0, 12.0);
+    let rho = 12.0 / std::f64::consts::PI;
+    let (ue, we) = (rho * (12.0 / rho).sin() - 12.0, rho * (1.0 - (12.0 / rho).cos()));
+    let err = ((u.x - ue).powi(2) + (u.z - we).powi(2)).sqrt() / 12.0;
+    assert!(err < 0.01, "tip ({}, {}) vs ({ue}, {we}): {err}", u.x, u.z);
+}
