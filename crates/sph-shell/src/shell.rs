@@ -437,7 +437,9 @@ impl ShellStage {
             }
         }
         // nodal MLS values for the hourglass control
-        let nodal: Vec<Result<Vec<(u32, f64)>, ShellError>> = (0..n)
+        // built only when the hourglass control is on: a scene pays for what it uses
+        let nodal_count = if params.hourglass > 0.0 { n } else { 0 };
+        let nodal: Vec<Result<Vec<(u32, f64)>, ShellError>> = (0..nodal_count)
             .into_par_iter()
             .map(|i| {
                 let (xp, np) = (x0[i], n0[i]);
@@ -468,6 +470,9 @@ impl ShellStage {
         for r in nodal {
             node_entries.extend(r?);
             node_start.push(node_entries.len() as u32);
+        }
+        if nodal_count == 0 {
+            node_start = vec![0u32; n + 1];
         }
         let mut cnt = vec![0u32; n + 1];
         for &(j, _) in &node_entries {
@@ -520,7 +525,7 @@ impl ShellStage {
             node_entries,
             node_adj_start,
             node_adj,
-            residual: vec![Vec3::zeros(); n],
+            residual: vec![Vec3::zeros(); nodal_count],
             node_reference,
             energy: [0.0; 4],
             dissipated: 0.0,
