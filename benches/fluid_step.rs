@@ -3,8 +3,10 @@
 //! second (fluid + walls), i.e. particle-steps per second.
 //! `FISSURE_BENCH_SIZES=10000,100000` picks the approximate fluid particle counts (default 10⁴ and 10⁵).
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use std::path::Path;
+#[path = "common/mod.rs"]
+mod common;
+
+use criterion::{criterion_group, criterion_main, Criterion};
 
 /// A cube of water of about `n` particles in a closed container with 3 wall layers.
 fn scenario(n: usize) -> String {
@@ -40,26 +42,7 @@ shape = {{ type = "container", min = [0.0, 0.0, 0.0], max = [1.0, 1.0, 1.2], ope
 }
 
 fn bench(c: &mut Criterion) {
-    let sizes: Vec<usize> = std::env::var("FISSURE_BENCH_SIZES")
-        .ok()
-        .map(|s| s.split(',').filter_map(|x| x.trim().parse().ok()).collect())
-        .unwrap_or_else(|| vec![10_000, 100_000]);
-    for &n in &sizes {
-        let text = scenario(n);
-        let mut group = c.benchmark_group(format!("fluid_step/{n}"));
-        group.sample_size(10);
-        for threads in [1usize, 2] {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            let mut scene = fissure::scenario::load_str(&text, Path::new("bench.toml")).unwrap();
-            pool.install(|| scene.init()).unwrap();
-            let particles = scene.world.particle_count();
-            group.throughput(Throughput::Elements(particles as u64));
-            group.bench_function(BenchmarkId::new("step", threads), |b| {
-                b.iter(|| pool.install(|| scene.step()).unwrap())
-            });
-        }
-        group.finish();
-    }
+    common::step_bench(c, "fluid_step", &common::sizes(&[10_000, 100_000]), scenario);
 }
 
 criterion_group!(benches, bench);
