@@ -64,6 +64,9 @@ fn linear_cantilever_tip_within_one_percent_of_beam_theory() {
     // Euler–Bernoulli P L³ / (3 E I), EI = 100 (shear adds 2e-4 %)
     let exact = 1e-3 * 1000.0 / 300.0;
     assert!((w / exact - 1.0).abs() < 0.01, "tip {w:e} vs {exact:e}");
+    // in equilibrium the clamp holds the load: its reaction is −P (computed through the fictitious masses)
+    let reaction = s.monitors().into_iter().find(|(n, _)| n.ends_with(":reaction_z")).unwrap().1;
+    assert!((reaction + 1e-3).abs() < 1e-3 * 1e-3, "reaction {reaction:e}");
 }
 
 #[test]

@@ -1483,4 +1483,19 @@ mod tests {
             assert!(fmax < 1e-9, "{fmax}");
         }
     }
+
+    #[test]
+    fn consistent_load_weights_are_a_partition_of_unity() {
+        let (world, _) = setup(true);
+        let x0 = world.bodies[0].data::<ShellData>().unwrap().initial_position.clone();
+        // the particles of the edge x = 1 (a loaded tip row): weights sum to 1 and reproduce its mean point
+        let sel = Selection::Indices((0..x0.len() as u32).filter(|&i| (x0[i as usize].x - 1.0).abs() < 1e-9).collect());
+        let w = load_weights(&world, 0, &sel, 1.0).unwrap();
+        let total: f64 = w.iter().map(|&(_, v)| v).sum();
+        assert!((total - 1.0).abs() < 1e-12, "{total}");
+        let mean: Vec3 = w.iter().map(|&(j, v)| x0[j as usize] * v).sum();
+        let Selection::Indices(idx) = &sel else { unreachable!() };
+        let exact: Vec3 = idx.iter().map(|&i| x0[i as usize]).sum::<Vec3>() / idx.len() as f64;
+        assert!((mean - exact).norm() < 1e-12, "{mean:?} vs {exact:?}");
+    }
 }
