@@ -23,6 +23,13 @@ impl Selection {
             Selection::Indices(v) => v.len(),
         }
     }
+    /// The selected indices of a body of `n` particles.
+    pub fn indices(&self, n: usize) -> Vec<usize> {
+        match self {
+            Selection::All => (0..n).collect(),
+            Selection::Indices(v) => v.iter().map(|&i| i as usize).collect(),
+        }
+    }
 }
 
 /// A time ramp multiplying a load: 0 → 1 over `duration`.

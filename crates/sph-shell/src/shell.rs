@@ -339,6 +339,79 @@ fn sym(m: &[[f64; 2]; 2]) -> Matrix2<f64> {
     Matrix2::new(m[0][0], m[0][1], m[1][0], m[1][1])
 }
 
+/// Two unit tangents completing a right-handed frame with the unit normal `n`.
+fn tangent_frame(n: &Vec3) -> (Vec3, Vec3) {
+    let g = if n.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
+    let t1 = (g - n * g.dot(n)).normalize();
+    (t1, n.cross(&t1))
+}
+
+/// MLS shape functions on the initial surface: a grid over the initial positions, queried at any point.
+struct Support {
+    grid: NeighborGrid,
+    kernel: Kernel,
+    h: f64,
+    radius: f64,
+}
+
+impl Support {
+    fn new(x0: &[Vec3], h: f64) -> Result<Self, ShellError> {
+        let kernel = Kernel::new(KernelKind::CubicSpline, 2);
+        let radius = kernel.radius(h);
+        let mut grid = NeighborGrid::new(GridConfig { radius, dim: 3, domain: None, periodic: [false; 3] })
+            .map_err(|e| ShellError::Invalid(e.to_string()))?;
+        grid.update_single(x0);
+        Ok(Self { grid, kernel, h, radius })
+    }
+
+    /// The particles within the support of `xp` and their shape functions there, in the tangent plane of the
+    /// normal `np`, sorted by particle (an order independent of the grid's); `point` names it in errors.
+    fn at(&self, xp: Vec3, np: &Vec3, point: usize) -> Result<(Vec<u32>, Vec<Shape>), ShellError> {
+        let (t1, t2) = tangent_frame(np);
+        let (kernel, h) = (self.kernel, self.h);
+        let mut found: Vec<(u32, MlsInput)> = Vec::new();
+        self.grid.for_each_near_point(&xp, self.radius, |j, dx, r| {
+            let xi = [dx.dot(&t1), dx.dot(&t2)];
+            let dwdr = kernel.dw_dr(r, h);
+            let dw = if r > 0.0 { [-dwdr * xi[0] / r, -dwdr * xi[1] / r] } else { [0.0; 2] };
+            found.push((j as u32, MlsInput { xi, w: kernel.w(r, h), dw }));
+        });
+        found.sort_by_key(|f| f.0);
+        let inputs: Vec<MlsInput> = found.iter().map(|f| f.1).collect();
+        let shapes = mls::shape_functions(&inputs).map_err(|source| ShellError::Mls {
+            point,
+            x: xp.x,
+            y: xp.y,
+            z: xp.z,
+            source,
+        })?;
+        Ok((found.into_iter().map(|f| f.0).collect(), shapes))
+    }
+}
+
+/// Transposes a CSR list (row r holds entries start[r]..start[r+1], entry e in column `column(e)`) into, for
+/// each of the `n` columns, its (row, entry) pairs in row order.
+fn transpose(start: &[u32], column: impl Fn(usize) -> u32, n: usize) -> (Vec<u32>, Vec<(u32, u32)>) {
+    let entries = *start.last().unwrap_or(&0) as usize;
+    let mut count = vec![0u32; n + 1];
+    for e in 0..entries {
+        count[column(e) as usize + 1] += 1;
+    }
+    for i in 0..n {
+        count[i + 1] += count[i];
+    }
+    let first = count.clone();
+    let mut out = vec![(0u32, 0u32); entries];
+    for row in 0..start.len() - 1 {
+        for e in start[row]..start[row + 1] {
+            let c = column(e as usize) as usize;
+            out[count[c] as usize] = (row as u32, e);
+            count[c] += 1;
+        }
+    }
+    (first, out)
+}
+
 impl ShellStage {
     /// Builds the stress points and their shape functions on the body's current (initial) configuration.
     pub fn new(world: &World, body: BodyId, params: ShellParams) -> Result<Self, ShellError> {
@@ -360,42 +433,12 @@ impl ShellStage {
         } else {
             (0..x0.len()).map(|i| (x0[i], n0[i], data.area[i])).collect()
         };
-        let h = params.smoothing_ratio * b.spacing;
-        let kernel = Kernel::new(KernelKind::CubicSpline, 2);
-        let radius = kernel.radius(h);
-        let mut grid = NeighborGrid::new(GridConfig { radius, dim: 3, domain: None, periodic: [false; 3] })
-            .map_err(|e| ShellError::Invalid(e.to_string()))?;
-        grid.update_single(x0);
+        let support = Support::new(x0, params.smoothing_ratio * b.spacing)?;
         let built: Vec<Result<(Vec<Entry>, Reference), ShellError>> = pts
             .par_iter()
             .enumerate()
             .map(|(p, &(xp, np, _))| {
-                let t1 = {
-                    let g = if np.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
-                    (g - np * g.dot(&np)).normalize()
-                };
-                let t2 = np.cross(&t1);
-                let mut js = Vec::new();
-                let mut inputs = Vec::new();
-                grid.for_each_near_point(&xp, radius, |j, dx, r| {
-                    let xi = [dx.dot(&t1), dx.dot(&t2)];
-                    let dwdr = kernel.dw_dr(r, h);
-                    let dw = if r > 0.0 { [-dwdr * xi[0] / r, -dwdr * xi[1] / r] } else { [0.0; 2] };
-                    js.push(j as u32);
-                    inputs.push(MlsInput { xi, w: kernel.w(r, h), dw });
-                });
-                // a fixed order independent of the grid's
-                let mut order: Vec<usize> = (0..js.len()).collect();
-                order.sort_by_key(|&k| js[k]);
-                let js: Vec<u32> = order.iter().map(|&k| js[k]).collect();
-                let inputs: Vec<MlsInput> = order.iter().map(|&k| inputs[k]).collect();
-                let shapes = mls::shape_functions(&inputs).map_err(|source| ShellError::Mls {
-                    point: p,
-                    x: xp.x,
-                    y: xp.y,
-                    z: xp.z,
-                    source,
-                })?;
+                let (js, shapes) = support.at(xp, &np, p)?;
                 let entries: Vec<Entry> =
                     js.iter().zip(&shapes).map(|(&particle, &shape)| Entry { particle, shape }).collect();
                 let k = interpolate(&entries, x0, n0);
@@ -419,50 +462,15 @@ impl ShellStage {
         }
         // transpose: particle → (stress point, entry)
         let n = x0.len();
-        let mut count = vec![0u32; n + 1];
-        for e in &entries {
-            count[e.particle as usize + 1] += 1;
-        }
-        for i in 0..n {
-            count[i + 1] += count[i];
-        }
-        let adj_start = count.clone();
-        let mut fill = count;
-        let mut adj = vec![(0u32, 0u32); entries.len()];
-        for p in 0..reference.len() {
-            for e in start[p]..start[p + 1] {
-                let i = entries[e as usize].particle as usize;
-                adj[fill[i] as usize] = (p as u32, e);
-                fill[i] += 1;
-            }
-        }
-        // nodal MLS values for the hourglass control
-        // built only when the hourglass control is on: a scene pays for what it uses
+        let (adj_start, adj) = transpose(&start, |e| entries[e].particle, n);
+        // nodal MLS values for the hourglass control, built only when that control is on: a scene pays for
+        // what it uses
         let nodal_count = if params.hourglass > 0.0 { n } else { 0 };
         let nodal: Vec<Result<Vec<(u32, f64)>, ShellError>> = (0..nodal_count)
             .into_par_iter()
             .map(|i| {
-                let (xp, np) = (x0[i], n0[i]);
-                let g = if np.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
-                let t1 = (g - np * g.dot(&np)).normalize();
-                let t2 = np.cross(&t1);
-                let mut js = Vec::new();
-                let mut inputs = Vec::new();
-                grid.for_each_near_point(&xp, radius, |j, dx, r| {
-                    js.push(j as u32);
-                    inputs.push(MlsInput { xi: [dx.dot(&t1), dx.dot(&t2)], w: kernel.w(r, h), dw: [0.0; 2] });
-                });
-                let mut order: Vec<usize> = (0..js.len()).collect();
-                order.sort_by_key(|&k| js[k]);
-                let inputs: Vec<MlsInput> = order.iter().map(|&k| inputs[k]).collect();
-                let shapes = mls::shape_functions(&inputs).map_err(|source| ShellError::Mls {
-                    point: i,
-                    x: xp.x,
-                    y: xp.y,
-                    z: xp.z,
-                    source,
-                })?;
-                Ok(order.iter().zip(&shapes).map(|(&k, s)| (js[k], s.phi)).collect())
+                let (js, shapes) = support.at(x0[i], &n0[i], i)?;
+                Ok(js.into_iter().zip(&shapes).map(|(j, s)| (j, s.phi)).collect())
             })
             .collect();
         let mut node_start = vec![0u32];
@@ -474,22 +482,8 @@ impl ShellStage {
         if nodal_count == 0 {
             node_start = vec![0u32; n + 1];
         }
-        let mut cnt = vec![0u32; n + 1];
-        for &(j, _) in &node_entries {
-            cnt[j as usize + 1] += 1;
-        }
-        for i in 0..n {
-            cnt[i + 1] += cnt[i];
-        }
-        let node_adj_start = cnt.clone();
-        let mut node_adj = vec![(0u32, 0.0); node_entries.len()];
-        for i in 0..n {
-            for e in node_start[i]..node_start[i + 1] {
-                let (j, phi) = node_entries[e as usize];
-                node_adj[cnt[j as usize] as usize] = (i as u32, phi);
-                cnt[j as usize] += 1;
-            }
-        }
+        let (node_adj_start, node_adj) = transpose(&node_start, |e| node_entries[e].0, n);
+        let node_adj: Vec<(u32, f64)> = node_adj.into_iter().map(|(i, e)| (i, node_entries[e as usize].1)).collect();
         let node_reference: Vec<Vec3> = (0..n)
             .map(|i| {
                 node_entries[node_start[i] as usize..node_start[i + 1] as usize]
@@ -795,7 +789,7 @@ impl Stage for ShellStage {
         let cm = p.effective_membrane_speed(ell);
         let membrane = ell / cm;
         let s = p.inertia_factor(ell);
-        let cs = (p.shear_stiffness(ell) / p.material.density).sqrt();
+        let cs = p.shear_speed(ell);
         // the rotary equation sees the physical bending stiffness: its limit uses the physical membrane speed
         let rotation = (p.thickness * s.sqrt() / (3f64.sqrt() * cs)).min(ell * s.sqrt() / p.material.membrane_speed());
         // with fictitious in-plane masses, the normal translation (physical mass) still feels the membrane
@@ -918,12 +912,6 @@ impl ShellSupport {
             reaction: Vec3::zeros(),
         }
     }
-    fn indices(&self, n: usize) -> Vec<usize> {
-        match &self.selection {
-            Selection::All => (0..n).collect(),
-            Selection::Indices(v) => v.iter().map(|&i| i as usize).collect(),
-        }
-    }
     fn velocity_at(&self, t: f64) -> Vec3 {
         match self.ramp {
             None | Some(Ramp::Step) => self.velocity,
@@ -940,7 +928,7 @@ impl ShellSupport {
     fn hold_velocities(&self, world: &mut World, t: f64) {
         let vel = self.velocity_at(t);
         let n = world.bodies[self.body].particles.len();
-        let idx = self.indices(n);
+        let idx = self.selection.indices(n);
         let b = &mut world.bodies[self.body];
         for &i in &idx {
             for c in 0..3 {
@@ -977,7 +965,7 @@ impl Stage for ShellSupport {
     }
     fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
         let n = world.bodies[self.body].particles.len();
-        let idx = self.indices(n);
+        let idx = self.selection.indices(n);
         let b = &mut world.bodies[self.body];
         let mut reaction = Vec3::zeros();
         let fs = self.inplane_mass_factor;
@@ -988,9 +976,7 @@ impl Stage for ShellSupport {
         // the held particles move at a prescribed rate: what holds them balances the force on them (the
         // rate's own acceleration is neglected, as loads are applied slowly)
         for (k, &i) in idx.iter().enumerate() {
-            let a = b.particles.acceleration[i];
-            let an = dir[k] * a.dot(&dir[k]);
-            let f = (an + (a - an) * fs) * b.particles.mass[i];
+            let f = fictitious_force(&b.particles.acceleration[i], &dir[k], b.particles.mass[i], fs);
             for c in 0..3 {
                 if self.translation[c] {
                     reaction[c] -= f[c];
@@ -1038,39 +1024,14 @@ pub fn load_weights(
     let d = b.data::<ShellData>().ok_or_else(|| ShellError::Invalid(format!("body `{}` is not a shell", b.name)))?;
     let x0 = &d.initial_position;
     let n = x0.len();
-    let idx: Vec<usize> = match selection {
-        Selection::All => (0..n).collect(),
-        Selection::Indices(v) => v.iter().map(|&i| i as usize).collect(),
-    };
-    let h = smoothing_ratio * b.spacing;
-    let kernel = Kernel::new(KernelKind::CubicSpline, 2);
-    let radius = kernel.radius(h);
+    let idx = selection.indices(n);
+    let support = Support::new(x0, smoothing_ratio * b.spacing)?;
     let mut dense = vec![0.0; n];
     let share = 1.0 / idx.len().max(1) as f64;
     for &q in &idx {
-        let (xq, nq) = (x0[q], d.normal0[q]);
-        let g = if nq.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
-        let t1 = (g - nq * g.dot(&nq)).normalize();
-        let t2 = nq.cross(&t1);
-        let mut js = Vec::new();
-        let mut inputs = Vec::new();
-        for (j, xj) in x0.iter().enumerate() {
-            let dx = xj - xq;
-            let r = dx.norm();
-            if r < radius {
-                js.push(j);
-                inputs.push(MlsInput { xi: [dx.dot(&t1), dx.dot(&t2)], w: kernel.w(r, h), dw: [0.0; 2] });
-            }
-        }
-        let shapes = mls::shape_functions(&inputs).map_err(|source| ShellError::Mls {
-            point: q,
-            x: xq.x,
-            y: xq.y,
-            z: xq.z,
-            source,
-        })?;
+        let (js, shapes) = support.at(x0[q], &d.normal0[q], q)?;
         for (j, s) in js.iter().zip(&shapes) {
-            dense[*j] += share * s.phi;
+            dense[*j as usize] += share * s.phi;
         }
     }
     Ok(dense.iter().enumerate().filter(|(_, w)| **w != 0.0).map(|(j, &w)| (j as u32, w)).collect())
@@ -1210,6 +1171,13 @@ impl Stage for ShellPressure {
     }
 }
 
+/// The force behind acceleration `a` of a particle of mass m whose in-plane mass (across the director d) is
+/// raised by `inplane`: m (a_n + inplane · a_t). With `inplane` = 1, simply m a.
+fn fictitious_force(a: &Vec3, d: &Vec3, m: f64, inplane: f64) -> Vec3 {
+    let an = d * a.dot(d);
+    (an + (a - an) * inplane) * m
+}
+
 /// Dynamic relaxation for static answers.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Relaxation {
@@ -1252,10 +1220,6 @@ impl ShellRelaxation {
         }
     }
     /// Forces from accelerations: m a with the in-plane part of a weighted by the fictitious factor.
-    fn force(&self, a: &Vec3, d: &Vec3, m: f64) -> Vec3 {
-        let an = d * a.dot(d);
-        (an + (a - an) * self.inplane) * m
-    }
     fn kinetic_scaled(&self, world: &World) -> f64 {
         let b = &world.bodies[self.body];
         let d = b.data::<ShellData>().expect("shell data");
@@ -1308,7 +1272,9 @@ impl Stage for ShellRelaxation {
         let b = &world.bodies[self.body];
         let d = b.data::<ShellData>().expect("shell data");
         let p = &b.particles;
-        let r2 = reduce::sum(p.len(), |i| self.force(&p.acceleration[i], &d.director[i], p.mass[i]).norm_squared());
+        let r2 = reduce::sum(p.len(), |i| {
+            fictitious_force(&p.acceleration[i], &d.director[i], p.mass[i], self.inplane).norm_squared()
+        });
         self.residual = if d.internal_force_norm > 0.0 { r2.sqrt() / d.internal_force_norm } else { 0.0 };
         if self.kind != Relaxation::Kinetic {
             return Ok(());
