@@ -44,6 +44,34 @@ pub enum Ramp {
 }
 
 impl Ramp {
+    /// The time over which the factor rises (0 for a step).
+    pub fn duration(&self) -> f64 {
+        match *self {
+            Ramp::Step => 0.0,
+            Ramp::Linear { duration } | Ramp::Smooth { duration } => duration,
+        }
+    }
+    /// d(factor)/dt in 1/s (0 for a step; the right derivative at the start of a linear ramp).
+    pub fn rate(&self, t: f64) -> f64 {
+        match *self {
+            Ramp::Step => 0.0,
+            Ramp::Linear { duration } => {
+                if (0.0..duration).contains(&t) {
+                    1.0 / duration
+                } else {
+                    0.0
+                }
+            }
+            Ramp::Smooth { duration } => {
+                let s = t / duration;
+                if (0.0..=1.0).contains(&s) {
+                    0.5 * std::f64::consts::PI / duration * (std::f64::consts::PI * s).sin()
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
     pub fn factor(&self, t: f64) -> f64 {
         match *self {
             Ramp::Step => 1.0,
@@ -342,5 +370,23 @@ impl Stage for FixedComponents {
     fn after_kick(&mut self, world: &mut World, _ctx: &StepCtx) -> Result<(), SimError> {
         self.apply(world, false);
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Ramp;
+
+    #[test]
+    fn ramp_rate_is_the_derivative_of_its_factor() {
+        for r in [Ramp::Linear { duration: 2.0 }, Ramp::Smooth { duration: 2.0 }] {
+            for t in [0.1, 0.7, 1.3, 1.9, 2.5] {
+                let e = 1e-6;
+                let fd = (r.factor(t + e) - r.factor(t - e)) / (2.0 * e);
+                assert!((fd - r.rate(t)).abs() < 1e-8, "{r:?} at {t}: {fd} vs {}", r.rate(t));
+            }
+            assert_eq!(r.duration(), 2.0);
+        }
+        assert_eq!(Ramp::Step.rate(0.5), 0.0);
     }
 }

@@ -915,14 +915,7 @@ impl ShellSupport {
     fn velocity_at(&self, t: f64) -> Vec3 {
         match self.ramp {
             None | Some(Ramp::Step) => self.velocity,
-            Some(r) => {
-                let dur = match r {
-                    Ramp::Linear { duration } | Ramp::Smooth { duration } => duration,
-                    Ramp::Step => 1.0,
-                };
-                let eps = 1e-6 * dur;
-                self.velocity * (dur * (r.factor(t + eps) - r.factor(t - eps)) / (2.0 * eps))
-            }
+            Some(r) => self.velocity * (r.duration() * r.rate(t)),
         }
     }
     fn hold_velocities(&self, world: &mut World, t: f64) {
