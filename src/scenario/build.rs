@@ -451,6 +451,44 @@ fn ramp(c: &mut Checker, ramp: &Option<Spanned<String>>, ramp_time: &Option<Span
     }
 }
 
+/// Every particle at `velocity`, then the `[[body.initial]]` velocities of the particles in their regions.
+fn initial_velocities(c: &mut Checker, bs: &BodySpec, particles: &mut ParticleSet, velocity: Vec3, dim: usize) {
+    particles.velocity.iter_mut().for_each(|v| *v = velocity);
+    for init in &bs.initial {
+        let (Some(region), Some(v)) =
+            (c.region(&init.get_ref().region), c.vector(&init.get_ref().velocity, "velocity"))
+        else {
+            continue;
+        };
+        match select(&particles.position, Some(region), dim) {
+            Selection::Indices(idx) if !idx.is_empty() => idx.iter().for_each(|&i| particles.velocity[i as usize] = v),
+            _ => c.err("this region contains no particle of the body", span(&init.get_ref().region)),
+        }
+    }
+}
+
+/// Errors for the fluid-only keys on a body of another kind.
+fn refuse_fluid_keys(c: &mut Checker, bs: &BodySpec) {
+    for (key, sp) in [
+        ("walls", bs.walls.as_ref().map(|v| v.span())),
+        ("no_slip", bs.no_slip.as_ref().map(|v| v.span())),
+        ("domain", bs.domain.as_ref().map(|v| v.span())),
+        ("hydrostatic", bs.hydrostatic.as_ref().map(|v| v.span())),
+    ] {
+        if sp.is_some() {
+            c.err(format!("`{key}` applies to fluid bodies only"), sp);
+        }
+    }
+}
+
+/// A boundary's optional `region`: `Ok(None)` for the whole body, `Err` when it is invalid (already reported).
+fn boundary_region(c: &mut Checker, region: &Option<Spanned<RegionSpec>>) -> Result<Option<(Vec3, Vec3)>, ()> {
+    match region {
+        Some(r) => c.region(r).map(Some).ok_or(()),
+        None => Ok(None),
+    }
+}
+
 fn select(positions: &[Vec3], region: Option<(Vec3, Vec3)>, dim: usize) -> Selection {
     match region {
         None => Selection::All,
@@ -608,20 +646,7 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
         total += positions.len();
         let normals = (kind == BodyKind::Wall).then(|| super::shapes::wall_normals(&shape, &positions, dim));
         let mut particles = ParticleSet::new(positions, volume, density);
-        particles.velocity.iter_mut().for_each(|v| *v = velocity);
-        for init in &bs.initial {
-            let (Some(region), Some(v)) =
-                (c.region(&init.get_ref().region), c.vector(&init.get_ref().velocity, "velocity"))
-            else {
-                continue;
-            };
-            match select(&particles.position, Some(region), dim) {
-                Selection::Indices(idx) if !idx.is_empty() => {
-                    idx.iter().for_each(|&i| particles.velocity[i as usize] = v)
-                }
-                _ => c.err("this region contains no particle of the body", span(&init.get_ref().region)),
-            }
-        }
+        initial_velocities(&mut c, bs, &mut particles, velocity, dim);
         let mut body = Body::new(name, kind, particles, spacing);
         body.smoothing_length = settings.smoothing_ratio * spacing;
         body.fixed = bs.fixed || kind == BodyKind::Wall;
@@ -629,12 +654,6 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
             body.data = Some(Box::new(WallData::new(normal)));
         }
         let id = world.bodies.len();
-        let fluid_keys = [
-            ("walls", bs.walls.as_ref().map(|v| v.span())),
-            ("no_slip", bs.no_slip.as_ref().map(|v| v.span())),
-            ("domain", bs.domain.as_ref().map(|v| v.span())),
-            ("hydrostatic", bs.hydrostatic.as_ref().map(|v| v.span())),
-        ];
         if kind == BodyKind::Fluid {
             let mspec = material.map(|(_, m)| m).unwrap_or(&no_mat);
             if let Some(params) = fluid_params(&mut c, mspec, bs, &settings) {
@@ -645,20 +664,12 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
                 fluids.push((id, params, bs));
             }
         } else {
-            for (key, sp) in fluid_keys {
-                if let Some(sp) = sp {
-                    c.err(format!("`{key}` applies to fluid bodies only"), Some(sp));
-                }
-            }
+            refuse_fluid_keys(&mut c, bs);
         }
         for bc in &bs.boundary {
             let bcs = bc.get_ref();
-            let region = match &bcs.region {
-                Some(r) => match c.region(r) {
-                    Some(r) => Some(r),
-                    None => continue,
-                },
-                None => None,
+            let Ok(region) = boundary_region(&mut c, &bcs.region) else {
+                continue;
             };
             let mask = fix_mask(&mut c, &bcs.fix);
             let vel = match &bcs.velocity {

@@ -371,16 +371,7 @@ pub(super) fn body(
         c.err("shell bodies exist in 3-D scenes only", span(&bs.kind));
         return None;
     }
-    for (key, sp) in [
-        ("walls", bs.walls.as_ref().map(|v| v.span())),
-        ("no_slip", bs.no_slip.as_ref().map(|v| v.span())),
-        ("domain", bs.domain.as_ref().map(|v| v.span())),
-        ("hydrostatic", bs.hydrostatic.as_ref().map(|v| v.span())),
-    ] {
-        if sp.is_some() {
-            c.err(format!("`{key}` applies to fluid bodies only"), sp);
-        }
-    }
+    refuse_fluid_keys(c, bs);
     let p = params(c, b, m, density);
     let mesh = mesh(c, &bs.shape, spacing, max_particles);
     let velocity = match &bs.velocity {
@@ -396,29 +387,12 @@ pub(super) fn body(
         }
     };
     body.fixed = bs.fixed;
-    body.particles.velocity.iter_mut().for_each(|v| *v = velocity);
-    for init in &bs.initial {
-        let (Some(region), Some(v)) =
-            (c.region(&init.get_ref().region), c.vector(&init.get_ref().velocity, "velocity"))
-        else {
-            continue;
-        };
-        match select(&body.particles.position, Some(region), dim) {
-            Selection::Indices(idx) if !idx.is_empty() => {
-                idx.iter().for_each(|&i| body.particles.velocity[i as usize] = v)
-            }
-            _ => c.err("this region contains no particle of the body", span(&init.get_ref().region)),
-        }
-    }
+    initial_velocities(c, bs, &mut body.particles, velocity, dim);
     let mut supports = Vec::new();
     for (k, bc) in bs.boundary.iter().enumerate() {
         let bcs = bc.get_ref();
-        let region = match &bcs.region {
-            Some(r) => match c.region(r) {
-                Some(r) => Some(r),
-                None => continue,
-            },
-            None => None,
+        let Ok(region) = boundary_region(c, &bcs.region) else {
+            continue;
         };
         let Some((t, r)) = shell_fix(c, &bcs.fix) else {
             continue;
