@@ -123,6 +123,15 @@ fn unimplemented_kind_says_so() {
 }
 
 #[test]
+fn displacement_control_on_a_non_shell_boundary_is_refused() {
+    // the key exists for shell supports; on other bodies it would otherwise be silently ignored
+    let (msg, _, _, key) =
+        broken("[[probe]]", "[[body.boundary]]\nfix = [\"z\"]\ndisplacement = [0.0, 0.0, 0.1]\n\n[[probe]]");
+    assert_eq!(key, "body[0].boundary[0].displacement", "{msg}");
+    assert!(msg.contains("shell bodies only"), "{msg}");
+}
+
+#[test]
 fn shell_without_its_table_is_refused() {
     let (msg, _, _, key) = broken("kind = \"particles\"", "kind = \"shell\"");
     assert!(key.starts_with("body[0]"), "{key}: {msg}");

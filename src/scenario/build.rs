@@ -668,6 +668,15 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
         }
         for bc in &bs.boundary {
             let bcs = bc.get_ref();
+            for (key, sp) in [
+                ("displacement", bcs.displacement.as_ref().map(|v| v.span())),
+                ("ramp", bcs.ramp.as_ref().map(|v| v.span())),
+                ("ramp_time", bcs.ramp_time.as_ref().map(|v| v.span())),
+            ] {
+                if sp.is_some() {
+                    c.err(format!("a boundary's `{key}` applies to shell bodies only (use `velocity`)"), sp);
+                }
+            }
             let Ok(region) = boundary_region(&mut c, &bcs.region) else {
                 continue;
             };
