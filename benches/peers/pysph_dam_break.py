@@ -177,29 +177,13 @@ def ensure_pysph(venv):
     return py
 
 
-def front_errors(ref, T, Z):
-    """As benches/validation/fluids.py: relative errors of Z/a at the data times, as measured, and aligned at the
-    data's first moving front (a pure time shift, the gate-release delay; that point left out)."""
-    import numpy as np
-    e = (np.interp(ref[:, 0], T, Z) - ref[:, 1]) / ref[:, 1]
-    first = np.argmax(ref[:, 1] > 1.0 + 1e-9)
-    reach = np.argmax(Z >= ref[first, 1])
-    t_reach = T[reach] if reach == 0 else np.interp(ref[first, 1], Z[reach - 1:reach + 1], T[reach - 1:reach + 1])
-    shift = t_reach - ref[first, 0]
-    later = np.arange(len(ref)) > first
-    ea = (np.interp(ref[later, 0] + shift, T, Z) - ref[later, 1]) / ref[later, 1]
-    return e, shift, ea
-
-
 def front_stats(t, x, dx):
     """fluids.py's Martin & Moyce statistics of a front x(t) [m] (furthest particle in the floor band)."""
     import numpy as np
+    sys.path.insert(0, str(ROOT / "benches" / "validation"))
+    from dam_break_front import front_against
     ref = np.loadtxt(REF, delimiter=",", skiprows=3)
-    T = np.asarray(t) * np.sqrt(2 * G / A)
-    Z = (np.asarray(x) + dx / 2) / A
-    upto = np.argmax(Z >= 15.0 - 0.05) if (Z >= 15.0 - 0.05).any() else len(Z)   # before the far wall
-    keep = ref[:, 0] <= T[max(upto - 1, 0)]
-    e, shift, ea = front_errors(ref[keep], T[:upto], Z[:upto])
+    T, Z, upto, keep, e, shift, ea = front_against(ref, t, x, dx, A, 15.0)   # up to the far wall
     return dict(max=float(np.abs(e).max()), mean=float(e.mean()), shift=float(shift),
                 aligned_max=float(np.abs(ea).max()), aligned_mean=float(ea.mean()), points=int(keep.sum()),
                 T=T[:upto].tolist(), Z=Z[:upto].tolist())

@@ -20,6 +20,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from dam_break_front import front_against
+
 ROOT = Path(__file__).resolve().parents[2]
 EXE = ROOT / "target" / "release" / "fissure"
 OUT = ROOT / "target" / "validation"
@@ -116,22 +118,6 @@ def acoustic(threads):
             "from the half-amplitude arrival times at x = 1.4 m and 1.8 m.", table(rows, "pulse speed"), "acoustic.png")
 
 
-def front_errors(ref, T, Z):
-    """Relative errors of the computed front (T, Z) at the data times, as measured (time from the release in the
-    computation and in the experiment), and with the time origin aligned at the data's first moving front: the
-    computed time at which the front first reaches that point is taken as its data time (a pure shift, the
-    gate-release delay; the aligned point itself is left out of the statistics)."""
-    e = (np.interp(ref[:, 0], T, Z) - ref[:, 1]) / ref[:, 1]
-    first = np.argmax(ref[:, 1] > 1.0 + 1e-9)
-    reach = np.argmax(Z >= ref[first, 1])
-    # linear interpolation of the crossing time (Z is monotone near the start)
-    t_reach = T[reach] if reach == 0 else np.interp(ref[first, 1], Z[reach - 1:reach + 1], T[reach - 1:reach + 1])
-    shift = t_reach - ref[first, 0]
-    later = np.arange(len(ref)) > first
-    ea = (np.interp(ref[later, 0] + shift, T, Z) - ref[later, 1]) / ref[later, 1]
-    return e, shift, ea
-
-
 def penetration(h5, x1, dx):
     """Deepest excursion of a fluid particle past the tank's faces x = 0, x = x1 and y = 0 (the top is open)
     over the series times, from the scenario's extreme-coordinate probes, in units of Δx (0: none crossed);
@@ -153,12 +139,8 @@ def dam_break(threads, case, scenario, width, csvname, label_char, divisions, ex
         dx = width / k
         h5, info = run(case, scenario, dx, f"{label_char}/{k}", threads, extra)
         s = series(h5, "front")
-        T = s[:, 0] * np.sqrt(2 * G / width)
-        Z = (s[:, 1] + dx / 2) / width
         # compare up to the far wall (before the front reaches it)
-        upto = np.argmax(Z >= wall - 0.05) if (Z >= wall - 0.05).any() else len(Z)
-        keep = ref[:, 0] <= T[max(upto - 1, 0)]
-        e, shift, ea = front_errors(ref[keep], T[:upto], Z[:upto])
+        T, Z, upto, keep, e, shift, ea = front_against(ref, s[:, 0], s[:, 1], dx, width, wall)
         late = ref[keep, 0] >= 2.0
         pen, face = penetration(h5, wall * width, dx)
         info["error"] = (f"max {100 * np.abs(e).max():.1f} %, mean {100 * e.mean():+.1f} %; "

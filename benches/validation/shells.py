@@ -55,10 +55,15 @@ def run(case, scenario, label, subs=(), regex=()):
         n = f["frames"][last][body]["position"].shape[0]
         steps = int(f.attrs["steps"])
         mon = f["series"]["monitors"]
-        cols = [c.decode() if isinstance(c, bytes) else str(c) for c in mon.attrs["columns"]]
+        cols = columns(mon)
         res_col = [k for k, c in enumerate(cols) if c.endswith(":residual")]
         residual = float(mon[-1][res_col[0]]) if res_col else float("nan")
     return h5, dict(label=label, particles=n, steps=steps, wall=wall, rate=n * steps / wall, residual=residual)
+
+
+def columns(series):
+    """The column names of an output series."""
+    return [c.decode() if isinstance(c, bytes) else str(c) for c in series.attrs["columns"]]
 
 
 class RunFailed(Exception):
@@ -164,7 +169,7 @@ def rollup(quick):
                 keys = sorted(f["frames"].keys())
                 times = np.array([float(f["frames"][k].attrs["time"]) for k in keys])
                 mon = f["series"]["monitors"]
-                cols = [c.decode() if isinstance(c, bytes) else str(c) for c in mon.attrs["columns"]]
+                cols = columns(mon)
                 m = mon[:]
                 res = np.interp(times, m[:, 0], m[:, cols.index("relaxation:strip:residual")])
             after = [k for k in range(len(keys)) if times[k] >= 50.0]
@@ -302,7 +307,7 @@ def pullout(quick):
     h5, info = run("pullout", "shell_pullout_cylinder.toml", f"dx={dx}", regex=[(r"^spacing = .*$", f"spacing = {dx}")])
     with h5py.File(h5) as f:
         mon = f["series"]["monitors"]
-        cols = [c.decode() if isinstance(c, bytes) else str(c) for c in mon.attrs["columns"]]
+        cols = columns(mon)
         m = mon[:]
         rx = [k for k, c in enumerate(cols) if c.startswith("support[3]") and c.endswith("reaction_x")][0]
         tm, react = m[:, 0], m[:, rx]

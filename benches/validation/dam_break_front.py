@@ -1,0 +1,32 @@
+"""The dam-break front statistics shared by the fluid study (fluids.py) and the PySPH comparison
+(benches/peers/pysph_dam_break.py), so that both measure a front against its data the same way."""
+import numpy as np
+
+
+def front_errors(ref, T, Z):
+    """Relative errors of the computed front (T, Z) at the data times, as measured (time from the release in the
+    computation and in the experiment), and with the time origin aligned at the data's first moving front: the
+    computed time at which the front first reaches that point is taken as its data time (a pure shift, the
+    gate-release delay; the aligned point itself is left out of the statistics)."""
+    e = (np.interp(ref[:, 0], T, Z) - ref[:, 1]) / ref[:, 1]
+    first = np.argmax(ref[:, 1] > 1.0 + 1e-9)
+    reach = np.argmax(Z >= ref[first, 1])
+    # linear interpolation of the crossing time (Z is monotone near the start)
+    t_reach = T[reach] if reach == 0 else np.interp(ref[first, 1], Z[reach - 1:reach + 1], T[reach - 1:reach + 1])
+    shift = t_reach - ref[first, 0]
+    later = np.arange(len(ref)) > first
+    ea = (np.interp(ref[later, 0] + shift, T, Z) - ref[later, 1]) / ref[later, 1]
+    return e, shift, ea
+
+
+def front_against(ref, t, x, dx, width, wall):
+    """A front x(t) [m] (furthest particle in the floor band) in the data's units, T = t √(2g/width) and
+    Z = (x + Δx/2)/width, compared with the data `ref` up to the far wall at Z = `wall`. Returns
+    (T, Z, upto, keep, e, shift, ea): the points before the wall (`upto`), the data points they cover (`keep`),
+    and front_errors' results on those."""
+    T = np.asarray(t) * np.sqrt(2 * 9.81 / width)
+    Z = (np.asarray(x) + dx / 2) / width
+    upto = np.argmax(Z >= wall - 0.05) if (Z >= wall - 0.05).any() else len(Z)
+    keep = ref[:, 0] <= T[max(upto - 1, 0)]
+    e, shift, ea = front_errors(ref[keep], T[:upto], Z[:upto])
+    return T, Z, upto, keep, e, shift, ea
