@@ -6,40 +6,9 @@ use common::try_run;
 
 #[test]
 fn overflow_stops_the_run_with_a_located_error_and_valid_output() {
-    let text = r#"
-[simulation]
-end_time = 1.0
-output_interval = 0.1
-dt = 0.01
-
-[[material]]
-name = "m"
-density = 1.0
-
-[[body]]
-name = "calm"
-kind = "particles"
-material = "m"
-spacing = 0.1
-shape = { type = "box", min = [0.0, 0.0, 0.0], max = [0.2, 0.2, 0.2] }
-
-[[body]]
-name = "wild"
-kind = "particles"
-material = "m"
-spacing = 0.1
-shape = { type = "box", min = [0.0, 0.0, 0.0], max = [0.3, 0.1, 0.1] }
-
-[[load]]
-body = "wild"
-kind = "force"
-value = [1e308, 0.0, 0.0]
-region = { min = [0.15, 0.0, 0.0], max = [0.3, 0.1, 0.1] }
-ramp = "linear"
-ramp_time = 100.0
-"#;
+    let text = std::fs::read_to_string(common::repo_path("tests/data/unstable_overflow.toml")).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let mut s = common::scene(text);
+    let mut s = common::scene(&text);
     let err = try_run(&mut s, dir.path(), "wild", None).expect_err("the run must fail");
     let msg = err.to_string();
     assert!(msg.contains("non-finite"), "{msg}");

@@ -322,38 +322,7 @@ def test_bad_file_raises_the_cli_message(tmp_path: Path) -> None:
         fissure.Scene.from_toml(tmp_path / "missing.toml")
 
 
-UNSTABLE = """
-[simulation]
-end_time = 1.0
-output_interval = 0.1
-dt = 0.01
-
-[[material]]
-name = "m"
-density = 1.0
-
-[[body]]
-name = "calm"
-kind = "particles"
-material = "m"
-spacing = 0.1
-shape = { type = "box", min = [0.0, 0.0, 0.0], max = [0.2, 0.2, 0.2] }
-
-[[body]]
-name = "wild"
-kind = "particles"
-material = "m"
-spacing = 0.1
-shape = { type = "box", min = [0.0, 0.0, 0.0], max = [0.3, 0.1, 0.1] }
-
-[[load]]
-body = "wild"
-kind = "force"
-value = [1e308, 0.0, 0.0]
-region = { min = [0.15, 0.0, 0.0], max = [0.3, 0.1, 0.1] }
-ramp = "linear"
-ramp_time = 100.0
-"""
+UNSTABLE = (Path(__file__).resolve().parents[2] / "tests" / "data" / "unstable_overflow.toml").read_text()
 
 WHERE = "non-finite acceleration at t = 3.600000e-1 s in body `wild`, particle 1"
 
