@@ -1117,13 +1117,27 @@ pub struct ShellPressure {
     pub body: BodyId,
     pub pressure: f64,
     pub ramp: Ramp,
+    /// For each particle, its triangles (ascending), from the body's triangle list.
+    tri_start: Vec<u32>,
+    tri_adj: Vec<(u32, u32)>,
+    force: Vec<Vec3>,
     last: Vec<Vec3>,
     work: f64,
 }
 
 impl ShellPressure {
     pub fn new(name: impl Into<String>, body: BodyId, pressure: f64, ramp: Ramp) -> Self {
-        Self { name: name.into(), body, pressure, ramp, last: Vec::new(), work: 0.0 }
+        Self {
+            name: name.into(),
+            body,
+            pressure,
+            ramp,
+            tri_start: Vec::new(),
+            tri_adj: Vec::new(),
+            force: Vec::new(),
+            last: Vec::new(),
+            work: 0.0,
+        }
     }
 }
 
@@ -1134,29 +1148,36 @@ impl Stage for ShellPressure {
     fn access(&self) -> Access {
         Access { reads: vec![self.body], writes: vec![self.body] }
     }
+    fn init(&mut self, world: &mut World) -> Result<(), SimError> {
+        let b = &world.bodies[self.body];
+        let tris = &b.data::<ShellData>().expect("shell data").triangles;
+        let start: Vec<u32> = (0..=tris.len() as u32).map(|t| 3 * t).collect();
+        (self.tri_start, self.tri_adj) = transpose(&start, |e| tris[e / 3][e % 3], b.particles.len());
+        self.force = vec![Vec3::zeros(); b.particles.len()];
+        self.last = vec![Vec3::zeros(); b.particles.len()];
+        Ok(())
+    }
     fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
         let p = self.pressure * self.ramp.factor(ctx.time);
         let b = &mut world.bodies[self.body];
-        let d = b.data::<ShellData>().expect("shell data");
+        let tris = &b.data::<ShellData>().expect("shell data").triangles;
         let x = &b.particles.position;
-        let mut force = vec![Vec3::zeros(); x.len()];
-        for t in &d.triangles {
-            let [i, j, k] = t.map(|q| q as usize);
-            let f = (x[j] - x[i]).cross(&(x[k] - x[i])) * (p / 6.0);
-            force[i] += f;
-            force[j] += f;
-            force[k] += f;
-        }
-        if self.last.len() != force.len() {
-            self.last = vec![Vec3::zeros(); force.len()];
-        }
+        let (start, adj) = (&self.tri_start, &self.tri_adj);
+        // each particle gathers a third of the current area vector of its triangles, in triangle order
+        self.force.par_iter_mut().enumerate().with_min_len(1024).for_each(|(i, f)| {
+            *f = Vec3::zeros();
+            for &(t, _) in &adj[start[i] as usize..start[i + 1] as usize] {
+                let [a, bb, c] = tris[t as usize].map(|q| q as usize);
+                *f += (x[bb] - x[a]).cross(&(x[c] - x[a])) * (p / 6.0);
+            }
+        });
         // trapezoidal work over the last drift, velocities are v_{n+½} here
         let v = &b.particles.velocity;
-        let (last, fo) = (&self.last, &force);
+        let (last, fo) = (&self.last, &self.force);
         self.work += ctx.dt * reduce::sum(fo.len(), |i| 0.5 * (last[i] + fo[i]).dot(&v[i]));
         let m = &b.particles.mass;
         b.particles.acceleration.par_iter_mut().enumerate().for_each(|(i, a)| *a += fo[i] / m[i]);
-        self.last = force;
+        std::mem::swap(&mut self.last, &mut self.force);
         Ok(())
     }
     fn energy(&self, _world: &World) -> EnergyShare {
