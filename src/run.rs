@@ -167,7 +167,8 @@ fn run_in_pool(scene: &mut Scene, opts: &RunOptions, threads: usize) -> Result<R
         let tol = 1e-9 * scene.settings.output_interval.min(scene.settings.series_interval);
         loop {
             let t = scene.world.time;
-            let at_end = t >= end - tol;
+            // a static solve that has converged ends the run early (Stage::converged)
+            let at_end = t >= end - tol || scene.converged();
             if series.take(t, end, tol) || at_end {
                 write_series(scene, &mut out, &mut tracker, last_dt).map_err(output_failure(t))?;
             }

@@ -107,4 +107,10 @@ impl Scene {
     pub fn monitors(&self) -> Vec<(String, f64)> {
         self.schedule.stages().iter().flat_map(|s| s.monitors(&self.world)).collect()
     }
+    /// Whether the stages that solve for a static state have all converged (and there is at least one):
+    /// the run may end before its end time.
+    pub fn converged(&self) -> bool {
+        let says: Vec<bool> = self.schedule.stages().iter().filter_map(|s| s.converged()).collect();
+        !says.is_empty() && says.iter().all(|&c| c)
+    }
 }

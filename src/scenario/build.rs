@@ -719,6 +719,8 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
     for sb in &shells {
         shell::internal_stage(&mut c, &world, sb, &mut stages);
     }
+    // per body, the time at which every load on it has its final value
+    let mut ramp_end = vec![0.0f64; world.bodies.len()];
     for (k, l) in spec.load.iter().enumerate() {
         let ls = l.get_ref();
         let body = body_ref(&mut c, &world, &ls.body);
@@ -726,7 +728,8 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
         let on_shell = body.is_some_and(|b| world.bodies[b].kind == BodyKind::Shell);
         if matches!(kind, Some("moment" | "pressure")) || (on_shell && kind == Some("force")) {
             if let Some(body) = body {
-                if let Some(stage) = shell::load(&mut c, &world, body, ls, k) {
+                if let Some((stage, duration)) = shell::load(&mut c, &world, body, ls, k) {
+                    ramp_end[body] = ramp_end[body].max(duration);
                     stages.push(stage);
                 }
             }
@@ -753,6 +756,7 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
             c.err("this load's region contains no particle of the body", ls.region.as_ref().and_then(span));
             continue;
         }
+        ramp_end[body] = ramp_end[body].max(ramp.duration());
         let kind = if kind == "force" { LoadKind::TotalForce(value) } else { LoadKind::Acceleration(value) };
         let name = ls.name.as_ref().map(|n| n.get_ref().clone()).unwrap_or_else(|| format!("load[{k}]"));
         stages.push(Box::new(Load::new(name, body, selection, kind, ramp)));
@@ -822,7 +826,8 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
         stages.push(Box::new(FluidStage::new(id, walls, params, kernel, h, name)));
     }
     for sb in shells {
-        shell::support_stages(&mut c, &world, sb, &mut stages);
+        let end = sb.ramp_end(&ramp_end);
+        shell::support_stages(&mut c, &world, sb, end, &mut stages);
     }
     stages.extend(stages_bc);
 

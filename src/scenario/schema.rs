@@ -115,6 +115,7 @@ pub struct ShellSpec {
     pub relaxation: Option<Spanned<String>>,
     pub relaxation_coefficient: Option<Spanned<f64>>,
     pub relaxation_masses: Option<Spanned<bool>>,
+    pub relaxation_tolerance: Option<Spanned<f64>>,
     pub hourglass: Option<Spanned<f64>>,
 }
 

@@ -114,4 +114,10 @@ pub trait Stage: Send {
     fn monitors(&self, _world: &World) -> Vec<(String, f64)> {
         Vec::new()
     }
+    /// For stages that solve for a static state: `Some(true)` once converged, `Some(false)` before; `None`
+    /// (the default) for stages with no opinion. The run ends early, at the next series time, when at least
+    /// one stage says `Some(true)` and none says `Some(false)`.
+    fn converged(&self) -> Option<bool> {
+        None
+    }
 }

@@ -16,9 +16,11 @@
 
 pub mod mesh;
 pub mod mls;
+pub mod newton;
 pub mod shell;
 
 pub use mesh::ShellMesh;
+pub use newton::ShellNewton;
 pub use shell::{
     shell_body, Relaxation, RotaryInertia, ShellData, ShellMaterial, ShellParams, ShellPointLoad, ShellPressure,
     ShellRelaxation, ShellStage, ShellSupport,

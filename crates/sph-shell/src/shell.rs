@@ -340,7 +340,7 @@ fn sym(m: &[[f64; 2]; 2]) -> Matrix2<f64> {
 }
 
 /// Two unit tangents completing a right-handed frame with the unit normal `n`.
-fn tangent_frame(n: &Vec3) -> (Vec3, Vec3) {
+pub(crate) fn tangent_frame(n: &Vec3) -> (Vec3, Vec3) {
     let g = if n.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
     let t1 = (g - n * g.dot(n)).normalize();
     (t1, n.cross(&t1))
@@ -546,7 +546,7 @@ impl ShellStage {
     }
 
     /// Internal forces (into accelerations), torques (into angular accelerations), energies.
-    fn evaluate(&mut self, world: &mut World, dt: f64) {
+    pub(crate) fn evaluate(&mut self, world: &mut World, dt: f64) {
         let params = &self.params;
         let mat = params.material;
         let h0 = params.thickness;
@@ -756,7 +756,7 @@ pub fn rodrigues(theta: &Vec3) -> Mat3 {
 }
 
 /// Gram–Schmidt on the columns: the nearest rotation for a matrix that has drifted by rounding.
-fn orthonormalise(q: &mut Mat3) {
+pub(crate) fn orthonormalise(q: &mut Mat3) {
     let c0 = q.column(0).normalize();
     let c1 = (q.column(1) - c0 * c0.dot(&q.column(1))).normalize();
     let c2 = c0.cross(&c1);

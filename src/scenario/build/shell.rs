@@ -4,17 +4,30 @@
 use super::*;
 use sph_shell::mesh::ShellMesh;
 use sph_shell::shell::{shell_body, Relaxation, RotaryInertia, ShellMaterial, ShellParams};
-use sph_shell::{ShellPointLoad, ShellPressure, ShellRelaxation, ShellStage, ShellSupport};
+use sph_shell::{ShellNewton, ShellPointLoad, ShellPressure, ShellRelaxation, ShellStage, ShellSupport};
 use std::f64::consts::PI;
 
 /// Shape types of shell bodies.
 pub(super) const SHELL_SHAPES: &[&str] = &["rectangle", "twisted_strip", "cylinder", "sphere", "hemisphere", "file"];
 
+/// How a shell body is driven to a static answer.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Static {
+    /// Dynamic relaxation (kinetic or viscous damping).
+    Relax(Relaxation),
+    /// Newton iterations with a finite-difference tangent, to a relative update ≤ `tolerance`; `stop`: the
+    /// run ends once converged (`relaxation_tolerance` given).
+    Newton { tolerance: f64, stop: bool },
+}
+
+/// Default relative-update tolerance of Newton static solves.
+const NEWTON_TOLERANCE: f64 = 1e-8;
+
 /// What is left to schedule for one shell body once every body exists.
 pub(super) struct ShellBuild {
     id: usize,
     params: ShellParams,
-    relaxation: Option<Relaxation>,
+    relaxation: Option<Static>,
     supports: Vec<ShellSupport>,
     /// Where the body was declared (for errors found when its stages are built).
     at: Option<Range<usize>>,
@@ -225,7 +238,7 @@ fn params(
     b: &Spanned<BodySpec>,
     m: &MaterialSpec,
     density: f64,
-) -> Option<(ShellParams, Option<Relaxation>)> {
+) -> Option<(ShellParams, Option<Static>)> {
     let bs = b.get_ref();
     let Some(shell) = &bs.shell else {
         c.err_help(
@@ -273,7 +286,14 @@ fn params(
         (Some(Some("auto")), None) => Some(RotaryInertia::Auto),
         _ => Some(RotaryInertia::Physical),
     };
-    let relaxation = match ss.relaxation.as_ref().map(|r| c.one_of(r, &["none", "kinetic", "viscous"], "relaxation")) {
+    let kinds = ["none", "kinetic", "viscous", "newton"];
+    let kind = ss.relaxation.as_ref().map(|r| c.one_of(r, &kinds, "relaxation"));
+    if !matches!(kind, Some(Some("newton"))) {
+        if let Some(t) = &ss.relaxation_tolerance {
+            c.err("`relaxation_tolerance` goes with `relaxation = \"newton\"`", span(t));
+        }
+    }
+    let relaxation = match kind {
         None | Some(Some("none")) => {
             if let Some(k) = &ss.relaxation_coefficient {
                 c.err("`relaxation_coefficient` needs `relaxation = \"viscous\"`", span(k));
@@ -284,10 +304,25 @@ fn params(
             if let Some(k) = &ss.relaxation_coefficient {
                 c.err("kinetic relaxation takes no coefficient", span(k));
             }
-            Some(Some(Relaxation::Kinetic))
+            Some(Some(Static::Relax(Relaxation::Kinetic)))
+        }
+        Some(Some("newton")) => {
+            if let Some(k) = &ss.relaxation_coefficient {
+                c.err("newton relaxation takes no coefficient", span(k));
+            }
+            match &ss.relaxation_tolerance {
+                None => Some(Some(Static::Newton { tolerance: NEWTON_TOLERANCE, stop: false })),
+                Some(t) => match *t.get_ref() {
+                    x if x > 0.0 && x < 1.0 => Some(Some(Static::Newton { tolerance: x, stop: true })),
+                    x => {
+                        c.err(format!("relaxation_tolerance must be in (0, 1), got {x}"), span(t));
+                        None
+                    }
+                },
+            }
         }
         Some(Some(_)) => match &ss.relaxation_coefficient {
-            Some(k) => c.positive(k, "relaxation_coefficient").map(|k| Some(Relaxation::Viscous(k))),
+            Some(k) => c.positive(k, "relaxation_coefficient").map(|k| Some(Static::Relax(Relaxation::Viscous(k)))),
             None => {
                 c.err("viscous relaxation needs `relaxation_coefficient` (1/s)", ss.relaxation.as_ref().and_then(span));
                 None
@@ -296,10 +331,11 @@ fn params(
         Some(None) => None,
     };
     let relaxation = relaxation?;
+    let dynamic = matches!(relaxation, Some(Static::Relax(_)));
     let masses = match &ss.relaxation_masses {
-        None => relaxation.is_some(),
-        Some(v) if *v.get_ref() && relaxation.is_none() => {
-            c.err("`relaxation_masses` needs a `relaxation`", span(v));
+        None => dynamic,
+        Some(v) if *v.get_ref() && !dynamic => {
+            c.err("`relaxation_masses` needs `relaxation = \"kinetic\"` or `\"viscous\"`", span(v));
             false
         }
         Some(v) => *v.get_ref(),
@@ -436,6 +472,13 @@ pub(super) fn body(
     Some((body, ShellBuild { id, params, relaxation, supports, at: span(b) }))
 }
 
+impl ShellBuild {
+    /// This body's entry of the per-body ramp end times.
+    pub(super) fn ramp_end(&self, per_body: &[f64]) -> f64 {
+        per_body[self.id]
+    }
+}
+
 /// The internal-force stage of a shell body (scheduled before the loads).
 pub(super) fn internal_stage(c: &mut Checker, world: &World, sb: &ShellBuild, stages: &mut Vec<Box<dyn Stage>>) {
     match ShellStage::new(world, sb.id, sb.params.clone()) {
@@ -444,20 +487,50 @@ pub(super) fn internal_stage(c: &mut Checker, world: &World, sb: &ShellBuild, st
     }
 }
 
-/// Relaxation and supports of a shell body (scheduled after every load).
-pub(super) fn support_stages(_c: &mut Checker, world: &World, sb: ShellBuild, stages: &mut Vec<Box<dyn Stage>>) {
-    if let Some(r) = sb.relaxation {
+/// Relaxation and supports of a shell body (scheduled after every load). `ramp_end`: the time at which every
+/// load on the body has its final value (a Newton solve waits for it).
+pub(super) fn support_stages(
+    c: &mut Checker,
+    world: &World,
+    sb: ShellBuild,
+    ramp_end: f64,
+    stages: &mut Vec<Box<dyn Stage>>,
+) {
+    if let Some(Static::Relax(r)) = sb.relaxation {
         stages.push(Box::new(ShellRelaxation::new(world, sb.id, r, &sb.params)));
     }
     let factor = sb.params.inplane_mass_factor(world.bodies[sb.id].spacing);
+    let dynamic = matches!(sb.relaxation, Some(Static::Relax(_)));
+    let newton = match sb.relaxation {
+        // after the supports: it reads the residual they leave
+        Some(Static::Newton { tolerance, stop }) => {
+            match ShellNewton::new(world, sb.id, &sb.params, &sb.supports, ramp_end, tolerance, stop) {
+                Ok(s) => Some(s),
+                Err(e) => {
+                    c.err(format!("shell body `{}`: {e}", world.bodies[sb.id].name), sb.at.clone());
+                    None
+                }
+            }
+        }
+        _ => None,
+    };
     for mut s in sb.supports {
-        s.inplane_mass_factor = if sb.relaxation.is_some() { factor } else { 1.0 };
+        s.inplane_mass_factor = if dynamic { factor } else { 1.0 };
+        stages.push(Box::new(s));
+    }
+    if let Some(s) = newton {
         stages.push(Box::new(s));
     }
 }
 
-/// A `force`, `moment` or `pressure` load on a shell body.
-pub(super) fn load(c: &mut Checker, world: &World, body: usize, ls: &LoadSpec, k: usize) -> Option<Box<dyn Stage>> {
+/// A `force`, `moment` or `pressure` load on a shell body, and the duration of its ramp.
+pub(super) fn load(
+    c: &mut Checker,
+    world: &World,
+    body: usize,
+    ls: &LoadSpec,
+    k: usize,
+) -> Option<(Box<dyn Stage>, f64)> {
     let b = &world.bodies[body];
     let kind = ls.kind.get_ref().as_str();
     if b.kind != BodyKind::Shell {
@@ -482,7 +555,8 @@ pub(super) fn load(c: &mut Checker, world: &World, body: usize, ls: &LoadSpec, k
             c.err("pressure must be finite", span(p));
             return None;
         }
-        return Some(Box::new(ShellPressure::new(name, body, pv, ramp?)));
+        let ramp = ramp?;
+        return Some((Box::new(ShellPressure::new(name, body, pv, ramp)), ramp.duration()));
     }
     if let Some(p) = &ls.pressure {
         c.err("`pressure` belongs to loads of kind \"pressure\"", span(p));
@@ -505,7 +579,7 @@ pub(super) fn load(c: &mut Checker, world: &World, body: usize, ls: &LoadSpec, k
     let (force, moment) = if kind == "force" { (value, Vec3::zeros()) } else { (Vec3::zeros(), value) };
     let ratio = b.smoothing_length / b.spacing;
     match ShellPointLoad::new(world, name, body, &selection, force, moment, ramp, ratio) {
-        Ok(l) => Some(Box::new(l)),
+        Ok(l) => Some((Box::new(l), ramp.duration())),
         Err(e) => {
             c.err(e.to_string(), span(&ls.kind));
             None

@@ -1,0 +1,450 @@
+//! Static equilibrium of a shell by Newton's method with a finite-difference tangent stiffness: the
+//! `relaxation = "newton"` mode (`docs/theory/shell.md`, "Static answers").
+//!
+//! Dynamic relaxation needs of the order of ω_max/ω_min steps, and for thin shells that ratio is the square
+//! root of the membrane-to-bending stiffness ratio times the slenderness, 10⁵–10⁶ for the MacNeal–Harder
+//! twisted beam at t = 0.0032. The shell's forces and torques are the exact gradient of its stored energy,
+//! so the tangent stiffness K = −∂(f, m)/∂(u, θ) can be had column by column from central differences of the
+//! internal forces; it is banded (each particle couples only with the particles of the stress points it
+//! belongs to), its symmetric part is factorised by a banded Cholesky decomposition, and the Newton update
+//! Δ = K⁻¹ r, with r the total (internal + external) generalised force on the free dof, is applied to the
+//! positions and, through Rodrigues' formula, to the rotations. A linear problem converges in one or two
+//! updates (the second one removes the rounding of the finite-difference tangent); the convergence measure
+//! is the size of the last update relative to the displacement field.
+//!
+//! The stage runs after the supports: it reads the residual they leave (held components zeroed, reactions
+//! already recorded), then zeroes every acceleration of its body so the explicit step framework moves
+//! nothing; the update is applied at the next step's drift. Until every load's ramp is done the state is
+//! held (the answer is the static one for the final loads).
+
+use crate::shell::{orthonormalise, rodrigues, tangent_frame, ShellData, ShellError, ShellParams, ShellStage, ShellSupport};
+use sph_core::stage::{Access, EnergyShare, SimError, Stage, StepCtx};
+use sph_core::world::{BodyId, World};
+use sph_core::{reduce, Mat3, Vec3};
+
+/// One free degree of freedom: a translation of a particle along `dir`, or a rotation about `dir` (a unit
+/// vector perpendicular to the particle's director).
+#[derive(Clone, Copy, Debug)]
+struct Dof {
+    particle: u32,
+    rotation: bool,
+    dir: Vec3,
+}
+
+/// Newton iterations to the static equilibrium of one shell body.
+pub struct ShellNewton {
+    name: String,
+    body: BodyId,
+    /// A private copy of the body's internal-force stage (without viscosity) for the tangent.
+    probe: ShellStage,
+    /// Per particle, the translation and rotation components (global x, y, z) the supports hold.
+    held_translation: Vec<[bool; 3]>,
+    held_rotation: Vec<[bool; 3]>,
+    /// Time after which every load is at its final value.
+    ramp_end: f64,
+    /// Newton stops when ‖Δu‖/‖u‖ ≤ tolerance.
+    tolerance: f64,
+    /// Whether the run may stop once converged (`Stage::converged`).
+    stop_when_converged: bool,
+    max_iterations: u32,
+    /// The update waiting for the next drift.
+    /// The update waiting for the next drift, with the external work it does and the part of that work
+    /// the strain energy does not store.
+    pending: Option<(Vec<Dof>, Vec<f64>, f64, f64)>,
+    iterations: u32,
+    residual: f64,
+    increment: f64,
+    converged: bool,
+    bandwidth: usize,
+    dof_count: usize,
+    external_work: f64,
+    dissipated: f64,
+}
+
+impl std::fmt::Debug for ShellNewton {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ShellNewton").field("name", &self.name).field("iterations", &self.iterations).finish()
+    }
+}
+
+/// Relative finite-difference step: translations by `FD_STEP` × spacing, rotations by `FD_STEP` rad.
+const FD_STEP: f64 = 1e-5;
+
+impl ShellNewton {
+    /// `supports` are the body's supports (they must hold their components fixed); `ramp_end` the time at
+    /// which every load on the body has reached its final value; `tolerance` the relative size of the last
+    /// update at which the iteration stops, and `stop` whether the run may then end.
+    pub fn new(
+        world: &World,
+        body: BodyId,
+        params: &ShellParams,
+        supports: &[ShellSupport],
+        ramp_end: f64,
+        tolerance: f64,
+        stop: bool,
+    ) -> Result<Self, ShellError> {
+        let b = &world.bodies[body];
+        let n = b.particles.len();
+        let mut held_translation = vec![[false; 3]; n];
+        let mut held_rotation = vec![[false; 3]; n];
+        for s in supports {
+            if s.velocity != Vec3::zeros() {
+                return Err(ShellError::Invalid(format!(
+                    "support `{}`: relaxation = \"newton\" solves for fixed supports only (no prescribed displacement); use kinetic relaxation",
+                    s.name
+                )));
+            }
+            for i in s.selection.indices(n) {
+                for c in 0..3 {
+                    held_translation[i][c] |= s.translation[c];
+                    held_rotation[i][c] |= s.rotation[c];
+                }
+            }
+        }
+        if !(tolerance > 0.0 && tolerance < 1.0) {
+            return Err(ShellError::Invalid(format!("relaxation tolerance must be in (0, 1), got {tolerance}")));
+        }
+        let mut quiet = params.clone();
+        quiet.alpha = 0.0;
+        quiet.beta = 0.0;
+        let probe = ShellStage::new(world, body, quiet)?;
+        Ok(Self {
+            name: format!("relaxation:{}", b.name),
+            body,
+            probe,
+            held_translation,
+            held_rotation,
+            ramp_end,
+            tolerance,
+            stop_when_converged: stop,
+            max_iterations: 25,
+            pending: None,
+            iterations: 0,
+            residual: f64::NAN,
+            increment: f64::NAN,
+            converged: false,
+            bandwidth: 0,
+            dof_count: 0,
+            external_work: 0.0,
+            dissipated: 0.0,
+        })
+    }
+
+    /// The free dof at the current state: the translations the supports leave free, and the rotations in the
+    /// plane perpendicular to the director that the held global rotation components leave free.
+    fn dofs(&self, data: &ShellData) -> Vec<Dof> {
+        let mut out = Vec::new();
+        for i in 0..data.director.len() {
+            let p = i as u32;
+            for c in 0..3 {
+                if !self.held_translation[i][c] {
+                    out.push(Dof { particle: p, rotation: false, dir: Vec3::ith(c, 1.0) });
+                }
+            }
+            let d = data.director[i];
+            let mut basis: Vec<Vec3> = Vec::new();
+            let add = |v: Vec3, basis: &mut Vec<Vec3>| {
+                let mut w = v - d * v.dot(&d);
+                for b in basis.iter() {
+                    w -= b * w.dot(b);
+                }
+                let norm = w.norm();
+                if norm > 1e-9 {
+                    basis.push(w / norm);
+                    true
+                } else {
+                    false
+                }
+            };
+            for c in 0..3 {
+                if self.held_rotation[i][c] {
+                    add(Vec3::ith(c, 1.0), &mut basis);
+                }
+            }
+            let held = basis.len();
+            let (t1, t2) = tangent_frame(&d);
+            for t in [t1, t2] {
+                if basis.len() < 2 && add(t, &mut basis) {
+                    out.push(Dof { particle: p, rotation: true, dir: basis[basis.len() - 1] });
+                }
+            }
+            debug_assert!(basis.len() == 2 || held == 0);
+        }
+        out
+    }
+
+    /// The generalised forces on `dofs` from the accelerations: m a·e and I α·e.
+    fn generalised(world: &World, body: BodyId, dofs: &[Dof]) -> Vec<f64> {
+        let b = &world.bodies[body];
+        let d = b.data::<ShellData>().expect("shell data");
+        dofs.iter()
+            .map(|f| {
+                let i = f.particle as usize;
+                if f.rotation {
+                    d.inertia[i] * d.angular_acceleration[i].dot(&f.dir)
+                } else {
+                    b.particles.mass[i] * b.particles.acceleration[i].dot(&f.dir)
+                }
+            })
+            .collect()
+    }
+
+    /// Internal generalised forces and strain energy at the current state (overwrites the accelerations).
+    fn internal(&mut self, world: &mut World, dofs: &[Dof]) -> (Vec<f64>, f64) {
+        let b = &mut world.bodies[self.body];
+        b.particles.acceleration.iter_mut().for_each(|a| *a = Vec3::zeros());
+        let d = b.data_mut::<ShellData>().expect("shell data");
+        d.angular_acceleration.iter_mut().for_each(|a| *a = Vec3::zeros());
+        self.probe.evaluate(world, 0.0);
+        (Self::generalised(world, self.body, dofs), self.probe.strain_energies().iter().sum())
+    }
+
+    /// Moves one dof by `s` (a translation of the particle, or a rotation of its frame).
+    fn perturb(world: &mut World, body: BodyId, dof: &Dof, s: f64) {
+        let i = dof.particle as usize;
+        let b = &mut world.bodies[body];
+        if dof.rotation {
+            let d = b.data_mut::<ShellData>().expect("shell data");
+            d.rotation[i] = rodrigues(&(dof.dir * s)) * d.rotation[i];
+            d.director[i] = d.rotation[i] * d.normal0[i];
+        } else {
+            b.particles.position[i] += dof.dir * s;
+        }
+    }
+
+    /// Applies an update: translations added, rotations composed by Rodrigues' formula (one rotation per
+    /// particle, about the sum of its rotation dof), then directors and displacements refreshed.
+    fn apply(world: &mut World, body: BodyId, dofs: &[Dof], delta: &[f64]) {
+        let b = &mut world.bodies[body];
+        let n = b.particles.len();
+        let mut theta = vec![Vec3::zeros(); n];
+        for (f, &v) in dofs.iter().zip(delta) {
+            let i = f.particle as usize;
+            if f.rotation {
+                theta[i] += f.dir * v;
+            } else {
+                b.particles.position[i] += f.dir * v;
+            }
+        }
+        let x = &b.particles.position;
+        let d = b.data.as_deref_mut().and_then(|d| d.as_any_mut().downcast_mut::<ShellData>()).expect("shell data");
+        for i in 0..n {
+            if theta[i] != Vec3::zeros() {
+                d.rotation[i] = rodrigues(&theta[i]) * d.rotation[i];
+                orthonormalise(&mut d.rotation[i]);
+                d.director[i] = d.rotation[i] * d.normal0[i];
+            }
+            d.displacement[i] = x[i] - d.initial_position[i];
+        }
+    }
+
+    /// One Newton update from the current state for the residual `r` on `dofs`.
+    fn solve(
+        &mut self,
+        world: &mut World,
+        dofs: &[Dof],
+        r: &[f64],
+        time: f64,
+    ) -> Result<(Vec<f64>, f64, f64), SimError> {
+        let spacing = world.bodies[self.body].spacing;
+        let (f0, u0) = self.internal(world, dofs);
+        // K = −∂f/∂q column by column by central differences; entries of particles the dof does not reach
+        // come out exactly zero and are skipped
+        let n = dofs.len();
+        let mut entries: Vec<(usize, usize, f64)> = Vec::new();
+        let mut bandwidth = 0;
+        for (j, dof) in dofs.iter().enumerate() {
+            let i = dof.particle as usize;
+            let b = &world.bodies[self.body];
+            let d = b.data::<ShellData>().expect("shell data");
+            let saved = (b.particles.position[i], d.rotation[i], d.director[i]);
+            let eps = if dof.rotation { FD_STEP } else { FD_STEP * spacing };
+            Self::perturb(world, self.body, dof, eps);
+            let (fp, _) = self.internal(world, dofs);
+            self.restore(world, i, saved);
+            Self::perturb(world, self.body, dof, -eps);
+            let (fm, _) = self.internal(world, dofs);
+            self.restore(world, i, saved);
+            for k in 0..n {
+                let df = fp[k] - fm[k];
+                if df != 0.0 {
+                    entries.push((k, j, -df / (2.0 * eps)));
+                    bandwidth = bandwidth.max(k.abs_diff(j));
+                }
+            }
+        }
+        // the symmetric part (K is symmetric up to the finite differences and terms of the order of the
+        // stress-free torque), in band storage: row i holds columns i − w … i
+        let w = bandwidth;
+        let mut band = vec![0.0; n * (w + 1)];
+        for &(k, j, v) in &entries {
+            let (i, c) = if k >= j { (k, j) } else { (j, k) };
+            band[i * (w + 1) + (c + w - i)] += if k == j { v } else { 0.5 * v };
+        }
+        let body_name = world.bodies[self.body].name.clone();
+        let delta = band_cholesky_solve(n, w, &mut band, r).map_err(|k| SimError::Stage {
+            stage: self.name.clone(),
+            time,
+            body: Some(body_name.clone()),
+            particle: Some(dofs[k].particle as usize),
+            message: format!(
+                "the tangent stiffness is not positive definite at dof {k} ({} of particle {}): the supports leave a \
+                 rigid motion or a mechanism free, or the shell is past a limit point; use kinetic relaxation",
+                if dofs[k].rotation { "a rotation" } else { "a translation" },
+                dofs[k].particle
+            ),
+        })?;
+        self.bandwidth = w;
+        // energy accounting of the jump: the external loads' work f_ext·Δ, of which what the strain energy does
+        // not store counts as dissipated (what dynamic relaxation would have damped out)
+        let work: f64 = reduce::sum(n, |k| (r[k] - f0[k]) * delta[k]);
+        let b = &world.bodies[self.body];
+        let d = b.data::<ShellData>().expect("shell data");
+        let saved = (b.particles.position.clone(), d.rotation.clone(), d.director.clone(), d.displacement.clone());
+        Self::apply(world, self.body, dofs, &delta);
+        let (_, u1) = self.internal(world, dofs);
+        let b = &mut world.bodies[self.body];
+        b.particles.position = saved.0;
+        let d = b.data_mut::<ShellData>().expect("shell data");
+        (d.rotation, d.director, d.displacement) = (saved.1, saved.2, saved.3);
+        Ok((delta, work, work - (u1 - u0)))
+    }
+
+    fn restore(&self, world: &mut World, i: usize, saved: (Vec3, Mat3, Vec3)) {
+        let b = &mut world.bodies[self.body];
+        b.particles.position[i] = saved.0;
+        let d = b.data_mut::<ShellData>().expect("shell data");
+        d.rotation[i] = saved.1;
+        d.director[i] = saved.2;
+    }
+}
+
+/// Solves A x = r for a symmetric positive definite band matrix (lower band, row i holding columns
+/// i − w … i at offsets 0 … w), factorised in place. Err(k): the pivot of row k is not positive.
+fn band_cholesky_solve(n: usize, w: usize, a: &mut [f64], r: &[f64]) -> Result<Vec<f64>, usize> {
+    let at = |i: usize, j: usize| i * (w + 1) + (j + w - i);
+    let scale = (0..n).map(|i| a[at(i, i)].abs()).fold(0.0, f64::max);
+    for i in 0..n {
+        for j in i.saturating_sub(w)..=i {
+            let lo = i.saturating_sub(w).max(j.saturating_sub(w));
+            let mut s = a[at(i, j)];
+            for k in lo..j {
+                s -= a[at(i, k)] * a[at(j, k)];
+            }
+            if i == j {
+                // a pivot lost to rounding is as singular as a negative one
+                if !(s > 1e-13 * scale) {
+                    return Err(i);
+                }
+                a[at(i, i)] = s.sqrt();
+            } else {
+                a[at(i, j)] = s / a[at(j, j)];
+            }
+        }
+    }
+    let mut y = r.to_vec();
+    for i in 0..n {
+        let mut s = y[i];
+        for k in i.saturating_sub(w)..i {
+            s -= a[at(i, k)] * y[k];
+        }
+        y[i] = s / a[at(i, i)];
+    }
+    for i in (0..n).rev() {
+        let mut s = y[i];
+        for k in i + 1..(i + w + 1).min(n) {
+            s -= a[at(k, i)] * y[k];
+        }
+        y[i] = s / a[at(i, i)];
+    }
+    Ok(y)
+}
+
+impl Stage for ShellNewton {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn access(&self) -> Access {
+        Access { reads: vec![self.body], writes: vec![self.body] }
+    }
+    fn after_drift(&mut self, world: &mut World, _ctx: &StepCtx) -> Result<(), SimError> {
+        if let Some((dofs, delta, work, dissipated)) = self.pending.take() {
+            Self::apply(world, self.body, &dofs, &delta);
+            self.external_work += work;
+            self.dissipated += dissipated;
+        }
+        Ok(())
+    }
+    fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
+        let (dofs, r, fnorm) = {
+            let d = world.bodies[self.body].data::<ShellData>().expect("shell data");
+            let dofs = self.dofs(d);
+            let r = Self::generalised(world, self.body, &dofs);
+            (dofs, r, d.internal_force_norm)
+        };
+        let rt2 = reduce::sum(dofs.len(), |k| if dofs[k].rotation { 0.0 } else { r[k] * r[k] });
+        self.residual = if fnorm > 0.0 { rt2.sqrt() / fnorm } else { 0.0 };
+        self.dof_count = dofs.len();
+        let loaded = ctx.time >= self.ramp_end * (1.0 - 1e-12);
+        if loaded && !self.converged {
+            if self.iterations >= self.max_iterations {
+                return Err(SimError::Stage {
+                    stage: self.name.clone(),
+                    time: ctx.time,
+                    body: Some(world.bodies[self.body].name.clone()),
+                    particle: None,
+                    message: format!(
+                        "Newton did not converge in {} updates (last relative update {:.3e}, tolerance {:.3e}); \
+                         the problem may be too nonlinear for one load step: use kinetic relaxation",
+                        self.iterations, self.increment, self.tolerance
+                    ),
+                });
+            }
+            let b = &world.bodies[self.body];
+            let d = b.data::<ShellData>().expect("shell data");
+            let acc = b.particles.acceleration.clone();
+            let ang = d.angular_acceleration.clone();
+            let thickness = d.thickness.clone();
+            let (delta, work, dissipated) = self.solve(world, &dofs, &r, ctx.time)?;
+            let b = &mut world.bodies[self.body];
+            b.particles.acceleration = acc;
+            let d = b.data_mut::<ShellData>().expect("shell data");
+            (d.angular_acceleration, d.thickness, d.internal_force_norm) = (ang, thickness, fnorm);
+            // relative size of the update: translations against the updated displacement field
+            let dx2 = reduce::sum(dofs.len(), |k| if dofs[k].rotation { 0.0 } else { delta[k] * delta[k] });
+            let mut u = d.displacement.clone();
+            for (f, &v) in dofs.iter().zip(&delta) {
+                if !f.rotation {
+                    u[f.particle as usize] += f.dir * v;
+                }
+            }
+            let u2 = reduce::sum(u.len(), |i| u[i].norm_squared());
+            self.increment = if u2 > 0.0 { (dx2 / u2).sqrt() } else { 0.0 };
+            self.iterations += 1;
+            self.converged = self.increment <= self.tolerance;
+            self.pending = Some((dofs, delta, work, dissipated));
+        }
+        // static: nothing moves but by the updates
+        let b = &mut world.bodies[self.body];
+        b.particles.acceleration.iter_mut().for_each(|a| *a = Vec3::zeros());
+        let d = b.data_mut::<ShellData>().expect("shell data");
+        d.angular_acceleration.iter_mut().for_each(|a| *a = Vec3::zeros());
+        Ok(())
+    }
+    fn energy(&self, _world: &World) -> EnergyShare {
+        EnergyShare { external_work: self.external_work, dissipated: self.dissipated, ..Default::default() }
+    }
+    fn monitors(&self, _world: &World) -> Vec<(String, f64)> {
+        let n = &self.name;
+        vec![
+            (format!("{n}:residual"), self.residual),
+            (format!("{n}:increment"), self.increment),
+            (format!("{n}:iterations"), self.iterations as f64),
+            (format!("{n}:dof"), self.dof_count as f64),
+            (format!("{n}:bandwidth"), self.bandwidth as f64),
+        ]
+    }
+    fn converged(&self) -> Option<bool> {
+        self.stop_when_converged.then_some(self.converged && self.pending.is_none())
+    }
+}
