@@ -42,6 +42,8 @@ pub struct ShellNewton {
     held_rotation: Vec<[bool; 3]>,
     /// Time after which every load is at its final value.
     ramp_end: f64,
+    /// Particles in reverse Cuthill–McKee order of their stiffness coupling (a narrow band).
+    order: Vec<u32>,
     /// Newton stops when ‖Δu‖/‖u‖ ≤ tolerance.
     tolerance: f64,
     /// Whether the run may stop once converged (`Stage::converged`).
@@ -67,8 +69,17 @@ impl std::fmt::Debug for ShellNewton {
     }
 }
 
-/// Relative finite-difference step: translations by `FD_STEP` × spacing, rotations by `FD_STEP` rad.
-const FD_STEP: f64 = 1e-5;
+/// A Cholesky factor in band storage.
+struct Factor {
+    width: usize,
+    band: Vec<f64>,
+}
+
+/// Relative finite-difference step: translations by `FD_STEP` × spacing, rotations by `FD_STEP` rad. Small:
+/// a thin shell's bending entries are (h/Δx)² of its membrane ones and a step comparable to the thickness
+/// adds membrane-stress terms to them; on the thin twisted beam 1e-3 stalls Newton, 1e-5 needs 5 updates,
+/// 1e-6 and 1e-7 need 4, 1e-8 (rounding) 4 with a slower third one.
+const FD_STEP: f64 = 1e-7;
 
 impl ShellNewton {
     /// `supports` are the body's supports (they must hold their components fixed); `ramp_end` the time at
@@ -108,12 +119,14 @@ impl ShellNewton {
         quiet.alpha = 0.0;
         quiet.beta = 0.0;
         let probe = ShellStage::new(world, body, quiet)?;
+        let order = reverse_cuthill_mckee(n, &probe.coupling_groups());
         Ok(Self {
             name: format!("relaxation:{}", b.name),
             body,
             probe,
             held_translation,
             held_rotation,
+            order,
             ramp_end,
             tolerance,
             stop_when_converged: stop,
@@ -134,8 +147,8 @@ impl ShellNewton {
     /// plane perpendicular to the director that the held global rotation components leave free.
     fn dofs(&self, data: &ShellData) -> Vec<Dof> {
         let mut out = Vec::new();
-        for i in 0..data.director.len() {
-            let p = i as u32;
+        for &p in &self.order {
+            let i = p as usize;
             for c in 0..3 {
                 if !self.held_translation[i][c] {
                     out.push(Dof { particle: p, rotation: false, dir: Vec3::ith(c, 1.0) });
@@ -238,21 +251,15 @@ impl ShellNewton {
         }
     }
 
-    /// One Newton update from the current state for the residual `r` on `dofs`.
-    fn solve(
-        &mut self,
-        world: &mut World,
-        dofs: &[Dof],
-        r: &[f64],
-        time: f64,
-    ) -> Result<(Vec<f64>, f64, f64), SimError> {
+    /// The tangent stiffness on `dofs` at the current state, factorised: K = −∂f/∂q column by column by
+    /// central differences of the internal forces (entries of particles the dof does not reach come out
+    /// exactly zero and are skipped), its symmetric part (K is symmetric up to the differences and terms of
+    /// the order of the stress times the rotation) in band storage, then Cholesky.
+    fn tangent(&mut self, world: &mut World, dofs: &[Dof], time: f64) -> Result<Factor, SimError> {
         let spacing = world.bodies[self.body].spacing;
-        let (f0, u0) = self.internal(world, dofs);
-        // K = −∂f/∂q column by column by central differences; entries of particles the dof does not reach
-        // come out exactly zero and are skipped
         let n = dofs.len();
         let mut entries: Vec<(usize, usize, f64)> = Vec::new();
-        let mut bandwidth = 0;
+        let mut width = 0;
         for (j, dof) in dofs.iter().enumerate() {
             let i = dof.particle as usize;
             let b = &world.bodies[self.body];
@@ -269,23 +276,20 @@ impl ShellNewton {
                 let df = fp[k] - fm[k];
                 if df != 0.0 {
                     entries.push((k, j, -df / (2.0 * eps)));
-                    bandwidth = bandwidth.max(k.abs_diff(j));
+                    width = width.max(k.abs_diff(j));
                 }
             }
         }
-        // the symmetric part (K is symmetric up to the finite differences and terms of the order of the
-        // stress-free torque), in band storage: row i holds columns i − w … i
-        let w = bandwidth;
+        let w = width;
         let mut band = vec![0.0; n * (w + 1)];
         for &(k, j, v) in &entries {
             let (i, c) = if k >= j { (k, j) } else { (j, k) };
             band[i * (w + 1) + (c + w - i)] += if k == j { v } else { 0.5 * v };
         }
-        let body_name = world.bodies[self.body].name.clone();
-        let delta = band_cholesky_solve(n, w, &mut band, r).map_err(|k| SimError::Stage {
+        band_cholesky(n, w, &mut band).map_err(|k| SimError::Stage {
             stage: self.name.clone(),
             time,
-            body: Some(body_name.clone()),
+            body: Some(world.bodies[self.body].name.clone()),
             particle: Some(dofs[k].particle as usize),
             message: format!(
                 "the tangent stiffness is not positive definite at dof {k} ({} of particle {}): the supports leave a \
@@ -295,19 +299,24 @@ impl ShellNewton {
             ),
         })?;
         self.bandwidth = w;
-        // energy accounting of the jump: the external loads' work f_ext·Δ, of which what the strain energy does
-        // not store counts as dissipated (what dynamic relaxation would have damped out)
-        let work: f64 = reduce::sum(n, |k| (r[k] - f0[k]) * delta[k]);
+        Ok(Factor { width: w, band })
+    }
+
+    /// The external work f_ext·Δ of an update and the part of it the strain energy does not store (what
+    /// dynamic relaxation would have damped out).
+    fn work(&mut self, world: &mut World, dofs: &[Dof], r: &[f64], delta: &[f64]) -> (f64, f64) {
+        let (f0, u0) = self.internal(world, dofs);
+        let work: f64 = reduce::sum(dofs.len(), |k| (r[k] - f0[k]) * delta[k]);
         let b = &world.bodies[self.body];
         let d = b.data::<ShellData>().expect("shell data");
         let saved = (b.particles.position.clone(), d.rotation.clone(), d.director.clone(), d.displacement.clone());
-        Self::apply(world, self.body, dofs, &delta);
+        Self::apply(world, self.body, dofs, delta);
         let (_, u1) = self.internal(world, dofs);
         let b = &mut world.bodies[self.body];
         b.particles.position = saved.0;
         let d = b.data_mut::<ShellData>().expect("shell data");
         (d.rotation, d.director, d.displacement) = (saved.1, saved.2, saved.3);
-        Ok((delta, work, work - (u1 - u0)))
+        (work, work - (u1 - u0))
     }
 
     fn restore(&self, world: &mut World, i: usize, saved: (Vec3, Mat3, Vec3)) {
@@ -319,9 +328,9 @@ impl ShellNewton {
     }
 }
 
-/// Solves A x = r for a symmetric positive definite band matrix (lower band, row i holding columns
-/// i − w … i at offsets 0 … w), factorised in place. Err(k): the pivot of row k is not positive.
-fn band_cholesky_solve(n: usize, w: usize, a: &mut [f64], r: &[f64]) -> Result<Vec<f64>, usize> {
+/// Cholesky factorisation in place of a symmetric positive definite band matrix (lower band, row i holding
+/// columns i − w … i at offsets 0 … w). Err(k): the pivot of row k is not positive.
+fn band_cholesky(n: usize, w: usize, a: &mut [f64]) -> Result<(), usize> {
     let at = |i: usize, j: usize| i * (w + 1) + (j + w - i);
     let scale = (0..n).map(|i| a[at(i, i)].abs()).fold(0.0, f64::max);
     for i in 0..n {
@@ -342,6 +351,12 @@ fn band_cholesky_solve(n: usize, w: usize, a: &mut [f64], r: &[f64]) -> Result<V
             }
         }
     }
+    Ok(())
+}
+
+/// Solves L Lᵀ x = r with the factor of [`band_cholesky`].
+fn band_solve(n: usize, w: usize, a: &[f64], r: &[f64]) -> Vec<f64> {
+    let at = |i: usize, j: usize| i * (w + 1) + (j + w - i);
     let mut y = r.to_vec();
     for i in 0..n {
         let mut s = y[i];
@@ -357,7 +372,46 @@ fn band_cholesky_solve(n: usize, w: usize, a: &mut [f64], r: &[f64]) -> Result<V
         }
         y[i] = s / a[at(i, i)];
     }
-    Ok(y)
+    y
+}
+
+/// A reverse Cuthill–McKee order of `n` particles coupled within `groups`: breadth first from a particle of
+/// least degree, neighbours by increasing degree, reversed (ties by index: deterministic).
+fn reverse_cuthill_mckee(n: usize, groups: &[Vec<u32>]) -> Vec<u32> {
+    let mut adj: Vec<Vec<u32>> = vec![Vec::new(); n];
+    for g in groups {
+        for &a in g {
+            adj[a as usize].extend(g.iter().copied().filter(|&b| b != a));
+        }
+    }
+    for l in &mut adj {
+        l.sort_unstable();
+        l.dedup();
+    }
+    let mut seen = vec![false; n];
+    let mut order: Vec<u32> = Vec::with_capacity(n);
+    let mut by_degree: Vec<u32> = (0..n as u32).collect();
+    by_degree.sort_by_key(|&i| (adj[i as usize].len(), i));
+    for &s in &by_degree {
+        if seen[s as usize] {
+            continue;
+        }
+        seen[s as usize] = true;
+        let mut head = order.len();
+        order.push(s);
+        while head < order.len() {
+            let i = order[head] as usize;
+            head += 1;
+            let mut next: Vec<u32> = adj[i].iter().copied().filter(|&j| !seen[j as usize]).collect();
+            next.sort_by_key(|&j| (adj[j as usize].len(), j));
+            for j in next {
+                seen[j as usize] = true;
+                order.push(j);
+            }
+        }
+    }
+    order.reverse();
+    order
 }
 
 impl Stage for ShellNewton {
@@ -376,12 +430,11 @@ impl Stage for ShellNewton {
         Ok(())
     }
     fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
-        let (dofs, r, fnorm) = {
+        let (dofs, fnorm) = {
             let d = world.bodies[self.body].data::<ShellData>().expect("shell data");
-            let dofs = self.dofs(d);
-            let r = Self::generalised(world, self.body, &dofs);
-            (dofs, r, d.internal_force_norm)
+            (self.dofs(d), d.internal_force_norm)
         };
+        let r = Self::generalised(world, self.body, &dofs);
         let rt2 = reduce::sum(dofs.len(), |k| if dofs[k].rotation { 0.0 } else { r[k] * r[k] });
         self.residual = if fnorm > 0.0 { rt2.sqrt() / fnorm } else { 0.0 };
         self.dof_count = dofs.len();
@@ -405,7 +458,11 @@ impl Stage for ShellNewton {
             let acc = b.particles.acceleration.clone();
             let ang = d.angular_acceleration.clone();
             let thickness = d.thickness.clone();
-            let (delta, work, dissipated) = self.solve(world, &dofs, &r, ctx.time)?;
+            // a fresh tangent every update: reusing the first one (a modified Newton iteration) diverges on
+            // the thin twisted beam, whose soft bending modes the differences resolve only to ~1e-3
+            let f = self.tangent(world, &dofs, ctx.time)?;
+            let delta = band_solve(dofs.len(), f.width, &f.band, &r);
+            let (work, dissipated) = self.work(world, &dofs, &r, &delta);
             let b = &mut world.bodies[self.body];
             b.particles.acceleration = acc;
             let d = b.data_mut::<ShellData>().expect("shell data");

@@ -537,6 +537,22 @@ impl ShellStage {
     pub fn entry_count(&self) -> usize {
         self.entries.len()
     }
+    /// The groups of particles whose dof enter one term of the energy together: each stress point's support
+    /// and, with hourglass control, each particle with the particles of its nodal interpolation. Two
+    /// particles couple in the stiffness only if they share a group.
+    pub(crate) fn coupling_groups(&self) -> Vec<Vec<u32>> {
+        let mut groups: Vec<Vec<u32>> = (0..self.area.len())
+            .map(|p| self.entries[self.start[p] as usize..self.start[p + 1] as usize].iter().map(|e| e.particle).collect())
+            .collect();
+        if self.params.hourglass > 0.0 {
+            for i in 0..self.node_start.len() - 1 {
+                let mut g = vec![i as u32];
+                g.extend(self.node_entries[self.node_start[i] as usize..self.node_start[i + 1] as usize].iter().map(|e| e.0));
+                groups.push(g);
+            }
+        }
+        groups
+    }
     /// Strain energies (membrane, shear, bending, hourglass control) at the last evaluation.
     pub fn strain_energies(&self) -> [f64; 4] {
         self.energy
