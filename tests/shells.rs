@@ -225,3 +225,77 @@ fn rollup_half_moment_on_the_exact_arc() {
     let err = ((u.x - ue).powi(2) + (u.z - we).powi(2)).sqrt() / 12.0;
     assert!(err < 0.01, "tip ({}, {}) vs ({ue}, {we}): {err}", u.x, u.z);
 }
+
+/// The twisted beam's scenario at spacing `dx` with thickness `t`, tip load `load`, solved by Newton
+/// iterations to a relative update of 1e-8 (the run stops once converged).
+fn twisted_newton(dx: f64, t: &str, load: &str) -> String {
+    std::fs::read_to_string(repo_path("scenarios/shell_twisted_beam.toml"))
+        .unwrap()
+        .replace("spacing = 0.1375", &format!("spacing = {dx}"))
+        .replace("thickness = 0.32", &format!("thickness = {t}"))
+        .replace("value = [0.0, 1.0, 0.0]", &format!("value = {load}"))
+        .replace("relaxation = \"kinetic\"", "relaxation = \"newton\"\nrelaxation_tolerance = 1e-8")
+}
+
+/// Runs `text` to its end (or its convergence); the tip row's displacement and the monitors.
+fn run_static(text: &str, name: &str) -> (sph_core::Vec3, fissure::run::RunSummary, fissure::scene::Scene) {
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = scene(text);
+    let summary = run(&mut s, dir.path(), name, Some(1));
+    (row_displacement(&s, 12.0), summary, s)
+}
+
+fn monitor(summary: &fissure::run::RunSummary, name: &str) -> f64 {
+    summary.monitors.iter().find(|(n, _)| n == name).unwrap_or_else(|| panic!("no monitor {name}")).1
+}
+
+#[test]
+fn twisted_beam_thin_by_newton() {
+    // t = 0.0032, P = 1e-6 at Δx = 0.275 (225 particles), where dynamic relaxation needs millions of steps:
+    // measured tip-normal (y) −0.42 % of 1.294e-3, tip-width (z) −1.47 % of 5.256e-3, 4 updates each
+    for (load, comp, reference, tol) in
+        [("[0.0, 1e-6, 0.0]", 1, 1.294e-3, 0.01), ("[0.0, 0.0, 1e-6]", 2, 5.256e-3, 0.02)]
+    {
+        let (u, summary, _) = run_static(&twisted_newton(0.275, "0.0032", load), "thin");
+        assert!((u[comp] / reference - 1.0).abs() < tol, "load {load}: tip {:e} vs {reference:e}", u[comp]);
+        assert!(monitor(&summary, "relaxation:beam:increment") <= 1e-8);
+        assert!(monitor(&summary, "relaxation:beam:iterations") <= 6.0);
+        // stopped once converged, long before end_time
+        assert!(summary.steps < 20 && summary.end_time < 1e-3, "{} steps to t = {}", summary.steps, summary.end_time);
+        assert!(summary.balance_error_rel.abs() < 1e-9, "{}", summary.balance_error_rel);
+    }
+}
+
+#[test]
+fn newton_finds_the_equilibrium_of_kinetic_relaxation() {
+    // thick beam at Δx = 0.55: the same discrete equilibrium (measured 2e-8 apart), both load directions
+    let base = std::fs::read_to_string(repo_path("scenarios/shell_twisted_beam.toml")).unwrap();
+    for load in ["[0.0, 1.0, 0.0]", "[0.0, 0.0, 1.0]"] {
+        let kinetic = base
+            .replace("spacing = 0.1375", "spacing = 0.55")
+            .replace("value = [0.0, 1.0, 0.0]", &format!("value = {load}"));
+        let dr = tip_after(&kinetic, 2.0, 12.0);
+        let (nw, _, _) = run_static(&twisted_newton(0.55, "0.32", load), "thick");
+        assert!((nw - dr).norm() < 1e-6 * dr.norm(), "newton {nw:?} vs kinetic relaxation {dr:?}");
+    }
+}
+
+#[test]
+fn newton_refuses_what_it_cannot_solve() {
+    let base = twisted_newton(0.55, "0.32", "[0.0, 1.0, 0.0]");
+    let err = |text: &str| match fissure::scenario::load_str(text, std::path::Path::new("test.toml")) {
+        Ok(_) => panic!("accepted:\n{text}"),
+        Err(e) => e.to_string(),
+    };
+    let msg = err(&base.replace("relaxation = \"newton\"", "relaxation = \"kinetic\""));
+    assert!(msg.contains("relaxation_tolerance") && msg.contains("test.toml"), "{msg}");
+    let msg = err(&base.replace("relaxation_tolerance = 1e-8", "relaxation_tolerance = 2.0"));
+    assert!(msg.contains("relaxation_tolerance must be in (0, 1)"), "{msg}");
+    let msg = err(&base.replace("relaxation_tolerance = 1e-8", "relaxation_masses = true"));
+    assert!(msg.contains("relaxation_masses"), "{msg}");
+    let msg = err(&base.replace(
+        "fix = [\"clamped\"]",
+        "fix = [\"clamped\"]\ndisplacement = [0.0, 0.0, 0.1]\nramp = \"linear\"\nramp_time = 1.0",
+    ));
+    assert!(msg.contains("fixed supports only"), "{msg}");
+}

@@ -542,12 +542,16 @@ impl ShellStage {
     /// particles couple in the stiffness only if they share a group.
     pub(crate) fn coupling_groups(&self) -> Vec<Vec<u32>> {
         let mut groups: Vec<Vec<u32>> = (0..self.area.len())
-            .map(|p| self.entries[self.start[p] as usize..self.start[p + 1] as usize].iter().map(|e| e.particle).collect())
+            .map(|p| {
+                self.entries[self.start[p] as usize..self.start[p + 1] as usize].iter().map(|e| e.particle).collect()
+            })
             .collect();
         if self.params.hourglass > 0.0 {
             for i in 0..self.node_start.len() - 1 {
                 let mut g = vec![i as u32];
-                g.extend(self.node_entries[self.node_start[i] as usize..self.node_start[i + 1] as usize].iter().map(|e| e.0));
+                g.extend(
+                    self.node_entries[self.node_start[i] as usize..self.node_start[i + 1] as usize].iter().map(|e| e.0),
+                );
                 groups.push(g);
             }
         }
