@@ -201,15 +201,10 @@ fn tip_after(text: &str, t: f64, x: f64) -> sph_core::Vec3 {
 fn twisted_beam_thick_coarse() {
     // MacNeal–Harder, t = 0.32 (shells.md §1), loads named after the loaded (tip) section: along its width
     // (global z here) 5.424e-3, normal to it (global y) 1.754e-3. Measured: Δx 0.55 +0.26 %, Δx 0.275 +1.30 %.
-    let base = std::fs::read_to_string(repo_path("scenarios/shell_twisted_beam.toml")).unwrap();
-    let tip_width = base
-        .replace("spacing = 0.1375", "spacing = 0.55")
-        .replace("value = [0.0, 1.0, 0.0]", "value = [0.0, 0.0, 1.0]");
-    let w = tip_after(&tip_width, 2.0, 12.0).z;
-    assert!((w / 5.424e-3 - 1.0).abs() < 0.01, "tip-width load: {w:e}");
-    let tip_normal = base.replace("spacing = 0.1375", "spacing = 0.275");
-    let v = tip_after(&tip_normal, 2.0, 12.0).y;
-    assert!((v / 1.754e-3 - 1.0).abs() < 0.02, "tip-normal load: {v:e}");
+    let (u, _, _) = run_static(&twisted_newton(0.55, "0.32", "[0.0, 0.0, 1.0]"), "tip_width");
+    assert!((u.z / 5.424e-3 - 1.0).abs() < 0.01, "tip-width load: {:e}", u.z);
+    let (u, _, _) = run_static(&twisted_newton(0.275, "0.32", "[0.0, 1.0, 0.0]"), "tip_normal");
+    assert!((u.y / 1.754e-3 - 1.0).abs() < 0.02, "tip-normal load: {:e}", u.y);
 }
 
 #[test]
@@ -227,14 +222,13 @@ fn rollup_half_moment_on_the_exact_arc() {
 }
 
 /// The twisted beam's scenario at spacing `dx` with thickness `t`, tip load `load`, solved by Newton
-/// iterations to a relative update of 1e-8 (the run stops once converged).
+/// iterations to a relative update of 1e-8 as the scenario is (the run stops once converged).
 fn twisted_newton(dx: f64, t: &str, load: &str) -> String {
     std::fs::read_to_string(repo_path("scenarios/shell_twisted_beam.toml"))
         .unwrap()
         .replace("spacing = 0.1375", &format!("spacing = {dx}"))
         .replace("thickness = 0.32", &format!("thickness = {t}"))
         .replace("value = [0.0, 1.0, 0.0]", &format!("value = {load}"))
-        .replace("relaxation = \"kinetic\"", "relaxation = \"newton\"\nrelaxation_tolerance = 1e-8")
 }
 
 /// Runs `text` to its end (or its convergence); the tip row's displacement and the monitors.
@@ -269,11 +263,11 @@ fn twisted_beam_thin_by_newton() {
 #[test]
 fn newton_finds_the_equilibrium_of_kinetic_relaxation() {
     // thick beam at Δx = 0.55: the same discrete equilibrium (measured 2e-8 apart), both load directions
-    let base = std::fs::read_to_string(repo_path("scenarios/shell_twisted_beam.toml")).unwrap();
     for load in ["[0.0, 1.0, 0.0]", "[0.0, 0.0, 1.0]"] {
-        let kinetic = base
-            .replace("spacing = 0.1375", "spacing = 0.55")
-            .replace("value = [0.0, 1.0, 0.0]", &format!("value = {load}"));
+        let newton = "relaxation = \"newton\"\nrelaxation_tolerance = 1e-8";
+        let text = twisted_newton(0.55, "0.32", load);
+        assert!(text.contains(newton));
+        let kinetic = text.replace(newton, "relaxation = \"kinetic\"");
         let dr = tip_after(&kinetic, 2.0, 12.0);
         let (nw, _, _) = run_static(&twisted_newton(0.55, "0.32", load), "thick");
         assert!((nw - dr).norm() < 1e-6 * dr.norm(), "newton {nw:?} vs kinetic relaxation {dr:?}");

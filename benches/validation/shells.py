@@ -58,7 +58,9 @@ def run(case, scenario, label, subs=(), regex=()):
         cols = columns(mon)
         res_col = [k for k, c in enumerate(cols) if c.endswith(":residual")]
         residual = float(mon[-1][res_col[0]]) if res_col else float("nan")
-    return h5, dict(label=label, particles=n, steps=steps, wall=wall, rate=n * steps / wall, residual=residual)
+        inc_col = [k for k, c in enumerate(cols) if c.endswith(":increment")]
+        extra = dict(increment=float(mon[-1][inc_col[0]])) if inc_col else {}
+    return h5, dict(label=label, particles=n, steps=steps, wall=wall, rate=n * steps / wall, residual=residual, **extra)
 
 
 def columns(series):
@@ -187,7 +189,10 @@ def rollup(quick):
 
 
 def twisted(quick):
-    """MacNeal–Harder twisted beam, both thicknesses and load directions, and the paper's variant."""
+    """MacNeal–Harder twisted beam, both thicknesses and load directions, and the paper's variant. Loads are
+    named after the loaded (tip) section (docs/validation/shell_twisted.md): in-plane = along the tip's width
+    (global z), out-of-plane = normal to the tip (global y). Static answers by Newton iterations
+    (relaxation = "newton", finite-difference tangent) to a relative update of 1e-8; the run stops there."""
     cases = [("0.32", "in-plane", 1.0, 5.424e-3, "29.0e6"), ("0.32", "out-of-plane", 1.0, 1.754e-3, "29.0e6"),
              ("0.0032", "in-plane", 1e-6, 5.256e-3, "29.0e6"), ("0.0032", "out-of-plane", 1e-6, 1.294e-3, "29.0e6"),
              ("0.032", "paper variant (in-plane)", 0.2, 0.1084, "290e6")]
@@ -195,25 +200,26 @@ def twisted(quick):
         cases = cases[:2]
     rows = []
     for t, direction, p, refv, e in cases:
-        load = f"[0.0, {p}, 0.0]" if "in-plane" in direction else f"[0.0, 0.0, {p}]"
-        comp = 1 if "in-plane" in direction else 2
+        load = f"[0.0, 0.0, {p}]" if "in-plane" in direction else f"[0.0, {p}, 0.0]"
+        comp = 2 if "in-plane" in direction else 1
         for dx in ([0.275] if quick else [0.55, 0.275, 0.1375]):
             try:
                 h5, info = run("twisted", "shell_twisted_beam.toml", f"t={t}_{direction[:3]}_dx={dx}",
                            subs=[("thickness = 0.32", f"thickness = {t}"), ("value = [0.0, 1.0, 0.0]", f"value = {load}"),
                                  ("young = 29.0e6", f"young = {e}")],
-                           regex=[(r"^spacing = .*$", f"spacing = {dx}"),
-                                  (r"^end_time = .*$", f"end_time = {dict([('0.32', 2.0), ('0.032', 8.0), ('0.0032', 250.0)])[t]}")])
+                           regex=[(r"^spacing = .*$", f"spacing = {dx}"), (r"^end_time = .*$", "end_time = 1.0")])
             except RunFailed as e:
                 rows.append(dict(label=f"t = {t}, {direction}, Δx = {dx}", particles="–", steps="–", wall=e.wall,
-                                 rate=float("nan"), residual=float("nan"), tip="–", error=f"run failed: {e.message}"))
+                                 rate=float("nan"), residual=float("nan"), tip="–", error=f"run failed: {e.message}",
+                                 update="–"))
                 continue
             u = row_mean(h5, lambda x: np.abs(x[:, 0] - 12) < 1e-6)
             info.update(label=f"t = {t}, {direction}, Δx = {dx}", tip=f"{u[comp]:.4e} (ref {refv:.4e})",
-                        error=pct(u[comp], refv))
+                        error=pct(u[comp], refv), update=f"{info.get('increment', float('nan')):.1e}")
             rows.append(info)
-    return ("Twisted beam (MacNeal & Harder 1985; paper §3.1 variant with P = 0.2 N)",
-            table(rows, ["tip", "error"]), None)
+    return ("Twisted beam (MacNeal & Harder 1985; paper §3.1 variant with P = 0.2 N); static answers by Newton "
+            "(`relaxation = \"newton\"`), steps = Newton updates, `last update` = ‖Δu‖/‖u‖ of the last one",
+            table(rows, ["tip", "error", "update"]).replace("| update |", "| last update |"), None)
 
 
 def plate(quick):
