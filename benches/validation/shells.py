@@ -217,8 +217,13 @@ def twisted(quick):
             info.update(label=f"t = {t}, {direction}, Δx = {dx}", tip=f"{u[comp]:.4e} (ref {refv:.4e})",
                         error=pct(u[comp], refv), update=f"{info.get('increment', float('nan')):.1e}")
             rows.append(info)
-    return ("Twisted beam (MacNeal & Harder 1985; paper §3.1 variant with P = 0.2 N); static answers by Newton "
-            "(`relaxation = \"newton\"`), steps = Newton updates, `last update` = ‖Δu‖/‖u‖ of the last one",
+    return ("Twisted beam (MacNeal & Harder 1985; paper §3.1 variant with P = 0.2 N)\n\n"
+            "Loads named after the loaded (tip) section: in-plane = along the tip's width (global z; the root's "
+            "width is along y), out-of-plane = normal to the tip (global y). Static answers by Newton iterations "
+            "(`relaxation = \"newton\"`, finite-difference tangent): steps = Newton updates, `last update` = "
+            "‖Δu‖/‖u‖ of the last one (the convergence measure; the run stops at 1e-8), residual = ‖f‖/‖f_int‖. "
+            "Beam theory (flat and width bending along the twist) gives 0.1063 for the paper variant: the 0.1084 "
+            "reference rescales the thick case by t³, which its width-bending part does not follow",
             table(rows, ["tip", "error", "update"]).replace("| update |", "| last update |"), None)
 
 

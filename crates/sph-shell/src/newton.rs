@@ -507,3 +507,74 @@ impl Stage for ShellNewton {
         self.stop_when_converged.then_some(self.converged && self.pending.is_none())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn band_cholesky_solves_a_banded_spd_system() {
+        // a tridiagonal-plus system with bandwidth 2, checked against its product
+        let (n, w) = (7, 2);
+        let dense = |i: usize, j: usize| -> f64 {
+            match i.abs_diff(j) {
+                0 => 4.0 + i as f64,
+                1 => -1.0,
+                2 => 0.25,
+                _ => 0.0,
+            }
+        };
+        let mut band = vec![0.0; n * (w + 1)];
+        for i in 0..n {
+            for j in i.saturating_sub(w)..=i {
+                band[i * (w + 1) + (j + w - i)] = dense(i, j);
+            }
+        }
+        let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).sin() + 0.1).collect();
+        let r: Vec<f64> = (0..n).map(|i| (0..n).map(|j| dense(i, j) * x[j]).sum()).collect();
+        band_cholesky(n, w, &mut band).unwrap();
+        let y = band_solve(n, w, &band, &r);
+        for i in 0..n {
+            assert!((y[i] - x[i]).abs() < 1e-13, "{i}: {} vs {}", y[i], x[i]);
+        }
+    }
+
+    #[test]
+    fn band_cholesky_refuses_an_indefinite_matrix() {
+        // [[1, 2], [2, 1]] has eigenvalues 3 and −1: the second pivot is negative
+        let mut band = vec![0.0, 1.0, 2.0, 1.0];
+        assert_eq!(band_cholesky(2, 1, &mut band), Err(1));
+    }
+
+    #[test]
+    fn reverse_cuthill_mckee_narrows_a_strip() {
+        // a 3 × 10 strip numbered across its length, coupled to neighbours within one cell
+        let (nx, ny) = (10usize, 3usize);
+        let id = |i: usize, j: usize| (j * nx + i) as u32;
+        let mut groups = Vec::new();
+        for j in 0..ny - 1 {
+            for i in 0..nx - 1 {
+                groups.push(vec![id(i, j), id(i + 1, j), id(i, j + 1), id(i + 1, j + 1)]);
+            }
+        }
+        let width = |order: &[u32]| {
+            let mut pos = vec![0usize; nx * ny];
+            for (k, &p) in order.iter().enumerate() {
+                pos[p as usize] = k;
+            }
+            groups
+                .iter()
+                .flat_map(|g| g.iter().flat_map(|&a| g.iter().map(move |&b| (a, b))))
+                .map(|(a, b)| pos[a as usize].abs_diff(pos[b as usize]))
+                .max()
+                .unwrap()
+        };
+        let natural: Vec<u32> = (0..(nx * ny) as u32).collect();
+        let rcm = reverse_cuthill_mckee(nx * ny, &groups);
+        let mut sorted = rcm.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, natural, "a permutation");
+        assert_eq!(width(&natural), nx + 1);
+        assert!(width(&rcm) <= 2 * ny, "band {} in RCM order", width(&rcm));
+    }
+}
