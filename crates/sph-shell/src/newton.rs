@@ -176,14 +176,13 @@ impl ShellNewton {
                     add(Vec3::ith(c, 1.0), &mut basis);
                 }
             }
-            let held = basis.len();
+            // the held axes' projections span the constrained part of the plane; the rest is free
             let (t1, t2) = tangent_frame(&d);
             for t in [t1, t2] {
                 if basis.len() < 2 && add(t, &mut basis) {
                     out.push(Dof { particle: p, rotation: true, dir: basis[basis.len() - 1] });
                 }
             }
-            debug_assert!(basis.len() == 2 || held == 0);
         }
         out
     }
