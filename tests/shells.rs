@@ -293,3 +293,34 @@ fn newton_refuses_what_it_cannot_solve() {
     ));
     assert!(msg.contains("fixed supports only"), "{msg}");
 }
+
+#[test]
+fn large_deflection_cantilever_by_newton_load_steps() {
+    // Sze §3.1 at P = Pmax, Δx = 0.5, ten Newton load levels along a 3 s ramp (each converged within its step):
+    // measured −u 3.2831, w 6.6848 against 3.286, 6.698 (the kinetic-relaxation test reaches 2 % in 60 s of
+    // relaxation time)
+    let text = std::fs::read_to_string(repo_path("scenarios/shell_cantilever_shear.toml"))
+        .unwrap()
+        .replace("spacing = 0.25", "spacing = 0.5")
+        .replace(
+            "relaxation = \"kinetic\"",
+            "relaxation = \"newton\"\nrelaxation_tolerance = 1e-8\nrelaxation_load_steps = 10",
+        )
+        .replace("ramp_time = 30.0", "ramp_time = 3.0");
+    let text = regex_line(&regex_line(&text, "end_time", "5.0"), "output_interval", "5.0");
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = scene(&text);
+    let summary = run(&mut s, dir.path(), "sze_newton", Some(1));
+    let u = row_displacement(&s, 10.0);
+    assert!((-u.x / 3.286 - 1.0).abs() < 0.01 && (u.z / 6.698 - 1.0).abs() < 0.01, "tip {u:?}");
+    assert_eq!(monitor(&summary, "relaxation:strip:load_level"), 10.0);
+    assert!(monitor(&summary, "relaxation:strip:increment") <= 1e-8);
+}
+
+/// `text` with the value of the line starting `key =` replaced.
+fn regex_line(text: &str, key: &str, value: &str) -> String {
+    text.lines()
+        .map(|l| if l.starts_with(&format!("{key} =")) { format!("{key} = {value}") } else { l.to_string() })
+        .collect::<Vec<_>>()
+        .join("\n")
+}

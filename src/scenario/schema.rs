@@ -116,6 +116,7 @@ pub struct ShellSpec {
     pub relaxation_coefficient: Option<Spanned<f64>>,
     pub relaxation_masses: Option<Spanned<bool>>,
     pub relaxation_tolerance: Option<Spanned<f64>>,
+    pub relaxation_load_steps: Option<Spanned<i64>>,
     pub hourglass: Option<Spanned<f64>>,
 }
 

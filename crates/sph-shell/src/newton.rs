@@ -51,6 +51,14 @@ pub struct ShellNewton {
     /// Whether the run may stop once converged (`Stage::converged`).
     stop_when_converged: bool,
     max_iterations: u32,
+    /// Load levels: Newton converges at t = ramp_end · k / levels, k = 1 … levels, the state held in between.
+    /// An intermediate level iterates within one step, with the external loads of that step held as dead
+    /// loads; the last one iterates one update per step on the true residual.
+    levels: u32,
+    /// The level being solved (1-based); `levels` at the last.
+    level: u32,
+    /// Updates at the current level.
+    level_iterations: u32,
     /// The update waiting for the next drift.
     /// The update waiting for the next drift, with the external work it does and the part of that work
     /// the strain energy does not store.
@@ -70,6 +78,9 @@ impl std::fmt::Debug for ShellNewton {
         f.debug_struct("ShellNewton").field("name", &self.name).field("iterations", &self.iterations).finish()
     }
 }
+
+/// The largest rotation component (rad) an update applies; larger updates are scaled down whole.
+const MAX_ROTATION: f64 = 0.2;
 
 /// A Cholesky factor in band storage.
 struct Factor {
@@ -133,6 +144,9 @@ impl ShellNewton {
             tolerance,
             stop_when_converged: stop,
             max_iterations: 25,
+            levels: 1,
+            level: 1,
+            level_iterations: 0,
             pending: None,
             iterations: 0,
             residual: f64::NAN,
@@ -143,6 +157,13 @@ impl ShellNewton {
             external_work: 0.0,
             dissipated: 0.0,
         })
+    }
+
+    /// Solves at `levels` equally spaced times of the load ramp instead of once at its end (load stepping,
+    /// for large rotations that Newton cannot reach from the undeformed state in one step). At least 1.
+    pub fn with_load_levels(mut self, levels: u32) -> Self {
+        self.levels = levels.max(1);
+        self
     }
 
     /// The free dof at the current state: the translations the supports leave free, and the rotations in the
@@ -320,6 +341,110 @@ impl ShellNewton {
         (work, work - (u1 - u0))
     }
 
+    /// One damped Newton update for residual `r` on `dofs`: the update, its work and dissipation, and its
+    /// relative size (translations against the updated displacement field).
+    fn update(
+        &mut self,
+        world: &mut World,
+        dofs: &[Dof],
+        r: &[f64],
+        time: f64,
+    ) -> Result<(Vec<f64>, f64, f64, f64), SimError> {
+        // a fresh tangent every update: reusing the first one (a modified Newton iteration) diverges on
+        // the thin twisted beam, whose soft bending modes the differences resolve only to ~1e-3
+        let f = self.tangent(world, dofs, time)?;
+        let mut delta = band_solve(dofs.len(), f.width, &f.band, r);
+        // damped where it would rotate a particle by more than MAX_ROTATION: the linearised rotation
+        // stretches the shell, into states where the tangent can lose definiteness
+        let turn = dofs.iter().zip(&delta).filter(|(f, _)| f.rotation).map(|(_, v)| v.abs()).fold(0.0, f64::max);
+        if turn > MAX_ROTATION {
+            let scale = MAX_ROTATION / turn;
+            delta.iter_mut().for_each(|v| *v *= scale);
+        }
+        let (work, dissipated) = self.work(world, dofs, r, &delta);
+        let d = world.bodies[self.body].data::<ShellData>().expect("shell data");
+        let dx2 = reduce::sum(dofs.len(), |k| if dofs[k].rotation { 0.0 } else { delta[k] * delta[k] });
+        let mut u = d.displacement.clone();
+        for (f, &v) in dofs.iter().zip(&delta) {
+            if !f.rotation {
+                u[f.particle as usize] += f.dir * v;
+            }
+        }
+        let u2 = reduce::sum(u.len(), |i| u[i].norm_squared());
+        let increment = if u2 > 0.0 { (dx2 / u2).sqrt() } else { 0.0 };
+        Ok((delta, work, dissipated, increment))
+    }
+
+    fn too_many(&self, world: &World, time: f64) -> SimError {
+        SimError::Stage {
+            stage: self.name.clone(),
+            time,
+            body: Some(world.bodies[self.body].name.clone()),
+            particle: None,
+            message: format!(
+                "Newton did not converge in {} updates at load level {} of {} (last relative update {:.3e}); the \
+                 problem may be too nonlinear for these load steps: raise `relaxation_load_steps` or use kinetic \
+                 relaxation",
+                self.level_iterations, self.level, self.levels, self.increment
+            ),
+        }
+    }
+
+    /// Converges an intermediate load level within this step: the external loads as they are now (total
+    /// minus internal, per particle) held fixed, updates applied at once.
+    fn solve_level(&mut self, world: &mut World, time: f64) -> Result<(), SimError> {
+        let all = {
+            let d = world.bodies[self.body].data::<ShellData>().expect("shell data");
+            self.dofs(d)
+        };
+        let (acc, ang) = {
+            let b = &world.bodies[self.body];
+            let d = b.data::<ShellData>().expect("shell data");
+            (b.particles.acceleration.clone(), d.angular_acceleration.clone())
+        };
+        self.internal(world, &all);
+        let (ext_f, ext_m): (Vec<Vec3>, Vec<Vec3>) = {
+            let b = &world.bodies[self.body];
+            let d = b.data::<ShellData>().expect("shell data");
+            let p = &b.particles;
+            (0..p.len())
+                .map(|i| {
+                    ((acc[i] - p.acceleration[i]) * p.mass[i], (ang[i] - d.angular_acceleration[i]) * d.inertia[i])
+                })
+                .unzip()
+        };
+        loop {
+            if self.level_iterations >= self.max_iterations {
+                return Err(self.too_many(world, time));
+            }
+            let dofs = {
+                let d = world.bodies[self.body].data::<ShellData>().expect("shell data");
+                self.dofs(d)
+            };
+            let (fi, _) = self.internal(world, &dofs);
+            let r: Vec<f64> = dofs
+                .iter()
+                .zip(&fi)
+                .map(|(f, v)| {
+                    let i = f.particle as usize;
+                    v + if f.rotation { ext_m[i].dot(&f.dir) } else { ext_f[i].dot(&f.dir) }
+                })
+                .collect();
+            let (delta, work, dissipated, increment) = self.update(world, &dofs, &r, time)?;
+            Self::apply(world, self.body, &dofs, &delta);
+            self.external_work += work;
+            self.dissipated += dissipated;
+            self.increment = increment;
+            self.iterations += 1;
+            self.level_iterations += 1;
+            if increment <= self.tolerance {
+                self.level += 1;
+                self.level_iterations = 0;
+                return Ok(());
+            }
+        }
+    }
+
     fn restore(&self, world: &mut World, i: usize, saved: (Vec3, Mat3, Vec3)) {
         let b = &mut world.bodies[self.body];
         b.particles.position[i] = saved.0;
@@ -439,48 +564,32 @@ impl Stage for ShellNewton {
         let rt2 = reduce::sum(dofs.len(), |k| if dofs[k].rotation { 0.0 } else { r[k] * r[k] });
         self.residual = if fnorm > 0.0 { rt2.sqrt() / fnorm } else { 0.0 };
         self.dof_count = dofs.len();
-        let loaded = ctx.time >= self.ramp_end * (1.0 - 1e-12);
+        let last = self.level >= self.levels;
+        let level_time = self.ramp_end * self.level as f64 / self.levels as f64;
+        let loaded = ctx.time >= level_time * (1.0 - 1e-12);
         if loaded && !self.converged {
-            if self.iterations >= self.max_iterations {
-                return Err(SimError::Stage {
-                    stage: self.name.clone(),
-                    time: ctx.time,
-                    body: Some(world.bodies[self.body].name.clone()),
-                    particle: None,
-                    message: format!(
-                        "Newton did not converge in {} updates (last relative update {:.3e}, tolerance {:.3e}); \
-                         the problem may be too nonlinear for one load step: use kinetic relaxation",
-                        self.iterations, self.increment, self.tolerance
-                    ),
-                });
-            }
             let b = &world.bodies[self.body];
             let d = b.data::<ShellData>().expect("shell data");
             let acc = b.particles.acceleration.clone();
             let ang = d.angular_acceleration.clone();
             let thickness = d.thickness.clone();
-            // a fresh tangent every update: reusing the first one (a modified Newton iteration) diverges on
-            // the thin twisted beam, whose soft bending modes the differences resolve only to ~1e-3
-            let f = self.tangent(world, &dofs, ctx.time)?;
-            let delta = band_solve(dofs.len(), f.width, &f.band, &r);
-            let (work, dissipated) = self.work(world, &dofs, &r, &delta);
+            if !last {
+                self.solve_level(world, ctx.time)?;
+            } else {
+                if self.level_iterations >= self.max_iterations {
+                    return Err(self.too_many(world, ctx.time));
+                }
+                let (delta, work, dissipated, increment) = self.update(world, &dofs, &r, ctx.time)?;
+                self.increment = increment;
+                self.iterations += 1;
+                self.level_iterations += 1;
+                self.converged = increment <= self.tolerance;
+                self.pending = Some((dofs, delta, work, dissipated));
+            }
             let b = &mut world.bodies[self.body];
             b.particles.acceleration = acc;
             let d = b.data_mut::<ShellData>().expect("shell data");
             (d.angular_acceleration, d.thickness, d.internal_force_norm) = (ang, thickness, fnorm);
-            // relative size of the update: translations against the updated displacement field
-            let dx2 = reduce::sum(dofs.len(), |k| if dofs[k].rotation { 0.0 } else { delta[k] * delta[k] });
-            let mut u = d.displacement.clone();
-            for (f, &v) in dofs.iter().zip(&delta) {
-                if !f.rotation {
-                    u[f.particle as usize] += f.dir * v;
-                }
-            }
-            let u2 = reduce::sum(u.len(), |i| u[i].norm_squared());
-            self.increment = if u2 > 0.0 { (dx2 / u2).sqrt() } else { 0.0 };
-            self.iterations += 1;
-            self.converged = self.increment <= self.tolerance;
-            self.pending = Some((dofs, delta, work, dissipated));
         }
         // static: nothing moves but by the updates
         let b = &mut world.bodies[self.body];
@@ -498,6 +607,7 @@ impl Stage for ShellNewton {
             (format!("{n}:residual"), self.residual),
             (format!("{n}:increment"), self.increment),
             (format!("{n}:iterations"), self.iterations as f64),
+            (format!("{n}:load_level"), self.level as f64),
             (format!("{n}:dof"), self.dof_count as f64),
             (format!("{n}:bandwidth"), self.bandwidth as f64),
         ]

@@ -17,7 +17,7 @@ enum Static {
     Relax(Relaxation),
     /// Newton iterations with a finite-difference tangent, to a relative update ≤ `tolerance`; `stop`: the
     /// run ends once converged (`relaxation_tolerance` given).
-    Newton { tolerance: f64, stop: bool },
+    Newton { tolerance: f64, stop: bool, levels: u32 },
 }
 
 /// Default relative-update tolerance of Newton static solves.
@@ -292,6 +292,9 @@ fn params(
         if let Some(t) = &ss.relaxation_tolerance {
             c.err("`relaxation_tolerance` goes with `relaxation = \"newton\"`", span(t));
         }
+        if let Some(t) = &ss.relaxation_load_steps {
+            c.err("`relaxation_load_steps` goes with `relaxation = \"newton\"`", span(t));
+        }
     }
     let relaxation = match kind {
         None | Some(Some("none")) => {
@@ -310,15 +313,29 @@ fn params(
             if let Some(k) = &ss.relaxation_coefficient {
                 c.err("newton relaxation takes no coefficient", span(k));
             }
-            match &ss.relaxation_tolerance {
-                None => Some(Some(Static::Newton { tolerance: NEWTON_TOLERANCE, stop: false })),
+            let levels = match &ss.relaxation_load_steps {
+                None => Some(1),
+                Some(k) => match *k.get_ref() {
+                    x if (1..=10_000).contains(&x) => Some(x as u32),
+                    x => {
+                        c.err(format!("relaxation_load_steps must be in 1 … 10000, got {x}"), span(k));
+                        None
+                    }
+                },
+            };
+            let tol = match &ss.relaxation_tolerance {
+                None => Some((NEWTON_TOLERANCE, false)),
                 Some(t) => match *t.get_ref() {
-                    x if x > 0.0 && x < 1.0 => Some(Some(Static::Newton { tolerance: x, stop: true })),
+                    x if x > 0.0 && x < 1.0 => Some((x, true)),
                     x => {
                         c.err(format!("relaxation_tolerance must be in (0, 1), got {x}"), span(t));
                         None
                     }
                 },
+            };
+            match (tol, levels) {
+                (Some((tolerance, stop)), Some(levels)) => Some(Some(Static::Newton { tolerance, stop, levels })),
+                _ => None,
             }
         }
         Some(Some(_)) => match &ss.relaxation_coefficient {
@@ -503,9 +520,9 @@ pub(super) fn support_stages(
     let dynamic = matches!(sb.relaxation, Some(Static::Relax(_)));
     let newton = match sb.relaxation {
         // after the supports: it reads the residual they leave
-        Some(Static::Newton { tolerance, stop }) => {
+        Some(Static::Newton { tolerance, stop, levels }) => {
             match ShellNewton::new(world, sb.id, &sb.params, &sb.supports, ramp_end, tolerance, stop) {
-                Ok(s) => Some(s),
+                Ok(s) => Some(s.with_load_levels(levels)),
                 Err(e) => {
                     c.err(format!("shell body `{}`: {e}", world.bodies[sb.id].name), sb.at.clone());
                     None
