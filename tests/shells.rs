@@ -292,6 +292,13 @@ fn newton_refuses_what_it_cannot_solve() {
         "fix = [\"clamped\"]\ndisplacement = [0.0, 0.0, 0.1]\nramp = \"linear\"\nramp_time = 1.0",
     ));
     assert!(msg.contains("fixed supports only"), "{msg}");
+    let msg = err(&base.replace("relaxation_tolerance = 1e-8", "relaxation_load_steps = 0"));
+    assert!(msg.contains("relaxation_load_steps must be in 1"), "{msg}");
+    let msg = err(&base.replace(
+        "relaxation = \"newton\"\nrelaxation_tolerance = 1e-8",
+        "relaxation = \"kinetic\"\nrelaxation_load_steps = 4",
+    ));
+    assert!(msg.contains("`relaxation_load_steps` goes with"), "{msg}");
 }
 
 #[test]
