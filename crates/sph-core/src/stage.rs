@@ -115,7 +115,7 @@ pub trait Stage: Send {
         Vec::new()
     }
     /// For stages that solve for a static state: `Some(true)` once converged, `Some(false)` before; `None`
-    /// (the default) for stages with no opinion. The run ends early, at the next series time, when at least
+    /// (the default) for stages with no opinion. The run ends early, right after the step at which at least
     /// one stage says `Some(true)` and none says `Some(false)`.
     fn converged(&self) -> Option<bool> {
         None
