@@ -21,8 +21,10 @@ use toml::Spanned;
 
 mod shell;
 
-/// Resolution presets: a multiplier on every body's spacing. Provisional (resolution only) until the
-/// speed/accuracy study defines them from measurements.
+use super::presets::{self, Preset};
+
+/// The `quality` presets (see [`super::presets`]): a spacing multiplier and knob defaults from the
+/// speed/accuracy study.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Quality {
     Draft,
@@ -31,12 +33,9 @@ pub enum Quality {
 }
 
 impl Quality {
-    pub fn spacing_factor(self) -> f64 {
-        match self {
-            Quality::Draft => 2.0,
-            Quality::Standard => 1.0,
-            Quality::Fine => 0.5,
-        }
+    /// The preset's values (compiled in from `src/scenario/presets.toml`).
+    pub fn preset(self) -> &'static Preset {
+        presets::preset(self.name()).expect("every quality has a preset")
     }
     pub fn name(self) -> &'static str {
         match self {
@@ -59,6 +58,8 @@ pub struct Settings {
     /// 0 = all cores.
     pub threads: usize,
     pub quality: Quality,
+    /// The preset when the scenario names a `quality`; without one the built-in defaults hold.
+    pub preset: Option<&'static Preset>,
     pub gravity: Vec3,
     pub kernel: KernelKind,
     pub smoothing_ratio: f64,
@@ -140,8 +141,19 @@ impl Checker<'_> {
     }
 }
 
-fn settings(c: &mut Checker, s: &Spanned<SimulationSpec>) -> Option<Settings> {
+/// `fluid` / `shell`: whether the scene has bodies of that family (a preset's knobs apply per family).
+fn settings(c: &mut Checker, s: &Spanned<SimulationSpec>, fluid: bool, shell: bool) -> Option<Settings> {
     let s = s.get_ref();
+    let quality = match &s.quality {
+        None => None,
+        Some(q) => match c.one_of(q, &["draft", "standard", "fine"], "quality preset") {
+            Some("draft") => Some(Quality::Draft),
+            Some("fine") => Some(Quality::Fine),
+            Some(_) => Some(Quality::Standard),
+            None => None,
+        },
+    };
+    let preset = quality.map(Quality::preset);
     let dim = match &s.dimension {
         None => 3,
         Some(d) if *d.get_ref() == 2 || *d.get_ref() == 3 => *d.get_ref() as usize,
@@ -166,7 +178,7 @@ fn settings(c: &mut Checker, s: &Spanned<SimulationSpec>) -> Option<Settings> {
         }
     }
     let courant = match &s.courant {
-        None => 0.2,
+        None => preset.and_then(|p| p.courant(fluid, shell)).unwrap_or(0.2),
         Some(v) => {
             let x = *v.get_ref();
             if !(x > 0.0 && x <= 1.0) {
@@ -213,20 +225,16 @@ fn settings(c: &mut Checker, s: &Spanned<SimulationSpec>) -> Option<Settings> {
             0
         }
     };
-    let quality = match &s.quality {
-        None => Quality::Standard,
-        Some(q) => match c.one_of(q, &["draft", "standard", "fine"], "quality preset") {
-            Some("draft") => Quality::Draft,
-            Some("fine") => Quality::Fine,
-            _ => Quality::Standard,
-        },
-    };
     let gravity = match &s.gravity {
         None => Some(Vec3::zeros()),
         Some(g) => c.vector(g, "gravity"),
     };
     let kernel = match &s.kernel {
-        None => KernelKind::CubicSpline,
+        None => preset
+            .filter(|_| fluid)
+            .and_then(|p| p.fluid.kernel.as_deref())
+            .and_then(KernelKind::from_name)
+            .unwrap_or(KernelKind::CubicSpline),
         Some(k) => c
             .one_of(k, &["cubic_spline", "wendland_c2"], "kernel")
             .and_then(KernelKind::from_name)
@@ -260,7 +268,8 @@ fn settings(c: &mut Checker, s: &Spanned<SimulationSpec>) -> Option<Settings> {
         series_interval: series_interval?,
         policy: policy?,
         threads,
-        quality,
+        quality: quality.unwrap_or(Quality::Standard),
+        preset,
         gravity: gravity?,
         kernel,
         smoothing_ratio: smoothing_ratio?,
@@ -509,7 +518,8 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
     let mut c = Checker { diags: Vec::new(), dim: 3, dir: &dir };
     let fail = |c: Checker| ScenarioError::new(path, text, c.diags);
 
-    let settings = settings(&mut c, &spec.simulation);
+    let has = |k: &str| spec.body.iter().any(|b| b.get_ref().kind.get_ref() == k);
+    let settings = settings(&mut c, &spec.simulation, has("fluid"), has("shell"));
 
     // materials
     let mut materials: Vec<(String, f64, &MaterialSpec)> = Vec::new();
@@ -582,7 +592,7 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
                 None
             }
         };
-        let spacing = c.positive(&bs.spacing, "spacing").map(|s| s * settings.quality.spacing_factor());
+        let spacing = c.positive(&bs.spacing, "spacing").map(|s| s * settings.preset.map_or(1.0, |p| p.spacing_factor));
         if kind == Some(BodyKind::Shell) || bs.shell.is_some() {
             if let (Some(BodyKind::Shell), Some(density), Some(spacing), Ok((_, mspec))) =
                 (kind, density, spacing, material)
@@ -596,6 +606,7 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
                     world.bodies.len(),
                     dim,
                     settings.max_particles.saturating_sub(total),
+                    settings.preset.map(|p| &p.shell),
                 ) {
                     total += body.particles.len();
                     world.bodies.push(body);
@@ -1059,7 +1070,8 @@ fn fluid_params(c: &mut Checker, m: &MaterialSpec, bs: &BodySpec, settings: &Set
     };
     let alpha = coef(c, &m.alpha, 0.02, "alpha", 10.0);
     let beta = coef(c, &m.beta, 0.0, "beta", 10.0);
-    let delta = coef(c, &m.density_diffusion, 0.1, "density_diffusion", 1.0);
+    let preset = settings.preset.map(|p| &p.fluid);
+    let delta = coef(c, &m.density_diffusion, preset.and_then(|p| p.density_diffusion).unwrap_or(0.1), "density_diffusion", 1.0);
     let viscosity = match &m.viscosity {
         None => Some(0.0),
         Some(v) if v.get_ref().is_finite() && *v.get_ref() >= 0.0 => Some(*v.get_ref()),

@@ -6,6 +6,7 @@
 
 pub mod build;
 pub mod diag;
+pub mod presets;
 pub mod schema;
 pub mod shapes;
 

@@ -2,6 +2,7 @@
 //! (`[[body.boundary]]` with rotation components), and the shell-only loads (`moment`, `pressure`).
 
 use super::*;
+use crate::scenario::presets::ShellPreset;
 use sph_shell::mesh::ShellMesh;
 use sph_shell::shell::{shell_body, Relaxation, RotaryInertia, ShellMaterial, ShellParams};
 use sph_shell::{ShellPointLoad, ShellPressure, ShellRelaxation, ShellStage, ShellSupport};
@@ -225,6 +226,7 @@ fn params(
     b: &Spanned<BodySpec>,
     m: &MaterialSpec,
     density: f64,
+    preset: Option<&ShellPreset>,
 ) -> Option<(ShellParams, Option<Relaxation>)> {
     let bs = b.get_ref();
     let Some(shell) = &bs.shell else {
@@ -249,7 +251,7 @@ fn params(
     let poisson = number(c, &m.poisson, 0.3, 0.0, 0.499, "poisson");
     let kappa = number(c, &m.shear_factor, 5.0 / 6.0, 1e-3, 1.0, "shear_factor");
     let thickness = c.positive(&ss.thickness, "thickness");
-    let ratio = number(c, &ss.smoothing_ratio, 1.0, 0.9, 3.0, "smoothing_ratio");
+    let ratio = number(c, &ss.smoothing_ratio, preset.and_then(|p| p.smoothing_ratio).unwrap_or(1.0), 0.9, 3.0, "smoothing_ratio");
     let alpha = number(c, &ss.alpha, 0.1, 0.0, 10.0, "alpha");
     let beta = number(c, &ss.beta, 0.0, 0.0, 10.0, "beta");
     let stab = number(c, &ss.shear_stabilisation, 0.1, 0.0, 10.0, "shear_stabilisation");
@@ -306,7 +308,10 @@ fn params(
     };
     let material = ShellMaterial { density, young: young?, poisson: poisson?, shear_factor: kappa? };
     let mut p = ShellParams::new(material, thickness?);
-    p.stress_points = ss.stress_points.as_ref().is_none_or(|v| *v.get_ref());
+    p.stress_points = match &ss.stress_points {
+        Some(v) => *v.get_ref(),
+        None => preset.and_then(|p| p.stress_points).unwrap_or(true),
+    };
     p.smoothing_ratio = ratio?;
     p.alpha = alpha?;
     p.beta = beta?;
@@ -365,6 +370,7 @@ pub(super) fn body(
     id: usize,
     dim: usize,
     max_particles: usize,
+    preset: Option<&ShellPreset>,
 ) -> Option<(Body, ShellBuild)> {
     let bs = b.get_ref();
     if dim != 3 {
@@ -372,7 +378,7 @@ pub(super) fn body(
         return None;
     }
     refuse_fluid_keys(c, bs);
-    let p = params(c, b, m, density);
+    let p = params(c, b, m, density, preset);
     let mesh = mesh(c, &bs.shape, spacing, max_particles);
     let velocity = match &bs.velocity {
         Some(v) => c.vector(v, "velocity"),
