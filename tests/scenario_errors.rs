@@ -165,3 +165,55 @@ fn cli_refuses_bad_scenarios_without_touching_existing_output() {
     assert_eq!(std::fs::read(&out).unwrap(), b"an earlier result");
     assert!(!dir.path().join("result.xmf").exists());
 }
+
+const SHELL_GOOD: &str = r#"[simulation]
+end_time = 0.1
+output_interval = 0.05
+
+[[material]]
+name = "steel"
+density = 7800.0
+young = 200e9
+
+[[body]]
+name = "plate"
+kind = "shell"
+material = "steel"
+spacing = 0.25
+shape = { type = "rectangle", corner = [0.0, 0.0, 0.0], edges = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] }
+[body.shell]
+thickness = 0.01
+[[body.boundary]]
+region = { min = [-0.01, -0.01, -1.0], max = [0.01, 1.01, 1.0] }
+fix = ["clamped"]
+rotation = [0.0, 0.1, 0.0]
+ramp = "linear"
+ramp_time = 0.05
+"#;
+
+fn shell_broken(from: &str, to: &str) -> (String, String) {
+    assert!(SHELL_GOOD.contains(from), "test setup: `{from}` not in the scenario");
+    let text = SHELL_GOOD.replacen(from, to, 1);
+    let err = fissure::scenario::load_str(&text, Path::new("bad.toml")).err().expect("accepted");
+    let loc = err.locations()[0].clone().expect("error has a location");
+    (err.to_string(), loc.key)
+}
+
+#[test]
+fn prescribed_rotations_are_checked() {
+    common::scene(SHELL_GOOD);
+    // a rotation about a component the boundary does not hold
+    let (msg, key) = shell_broken("fix = [\"clamped\"]", "fix = [\"x\", \"y\", \"z\", \"rx\"]");
+    assert_eq!(key, "body[0].boundary[0].rotation", "{msg}");
+    assert!(msg.contains("about y needs that component held") && msg.contains("\"ry\""), "{msg}");
+    // about the plate's normal: drilling, not a degree of freedom
+    let (msg, key) = shell_broken("rotation = [0.0, 0.1, 0.0]", "rotation = [0.0, 0.0, 0.1]");
+    assert_eq!(key, "body[0].boundary[0].rotation", "{msg}");
+    assert!(msg.contains("drilling"), "{msg}");
+    // without a ramp it would be an infinite angular velocity
+    let (msg, _) = shell_broken("ramp = \"linear\"\nramp_time = 0.05\n", "");
+    assert!(msg.contains("needs a `linear` or `smooth` ramp"), "{msg}");
+    // with a constant `velocity` the ramp would also scale the velocity
+    let (msg, _) = shell_broken("fix = [\"clamped\"]", "fix = [\"clamped\"]\nvelocity = [0.0, 0.0, 1.0]");
+    assert!(msg.contains("rotation"), "{msg}");
+}

@@ -225,3 +225,30 @@ fn rollup_half_moment_on_the_exact_arc() {
     let err = ((u.x - ue).powi(2) + (u.z - we).powi(2)).sqrt() / 12.0;
     assert!(err < 0.01, "tip ({}, {}) vs ({ue}, {we}): {err}", u.x, u.z);
 }
+
+#[test]
+fn prescribed_end_rotation_rolls_the_strip_into_a_half_circle() {
+    // the roll-up strip with its tip turned by π about −y (no moment load): exact arc of radius L/π, and the
+    // support's reaction moment is the end moment that would hold that arc, EI π / L = Mmax / 2
+    let text = std::fs::read_to_string(repo_path("scenarios/shell_rollup.toml"))
+        .unwrap()
+        .replace("spacing = 0.25", "spacing = 0.5");
+    let load = text.find("[[load]]").unwrap();
+    let text = format!(
+        "{}{}",
+        &text[..load],
+        "[[body.boundary]]\nregion = { min = [11.99, -1.0, -1.0], max = [12.01, 1.0, 1.0] }\nfix = [\"ry\"]\n\
+         rotation = [0.0, -3.141592653589793, 0.0]\nramp = \"smooth\"\nramp_time = 40.0\n"
+    );
+    let mut s = scene(&text);
+    run_to(&mut s, 80.0);
+    let u = row_displacement(&s, 12.0);
+    let rho = 12.0 / std::f64::consts::PI;
+    let (ue, we) = (rho * (12.0 / rho).sin() - 12.0, rho * (1.0 - (12.0 / rho).cos()));
+    let err = ((u.x - ue).powi(2) + (u.z - we).powi(2)).sqrt() / 12.0;
+    assert!(err < 0.01, "tip ({}, {}) vs ({ue}, {we}): {err}", u.x, u.z);
+    let m = s.monitors().into_iter().find(|(n, _)| n == "support[2]:strip:reaction_my").unwrap().1;
+    let exact = 100.0 * std::f64::consts::PI / 12.0;
+    eprintln!("tip error {:.3} % of L, reaction moment {m:.4} (exact ±{exact:.4})", 100.0 * err);
+    assert!((m.abs() / exact - 1.0).abs() < 0.03, "reaction moment {m} vs ±{exact}");
+}

@@ -681,6 +681,7 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
             let bcs = bc.get_ref();
             for (key, sp) in [
                 ("displacement", bcs.displacement.as_ref().map(|v| v.span())),
+                ("rotation", bcs.rotation.as_ref().map(|v| v.span())),
                 ("ramp", bcs.ramp.as_ref().map(|v| v.span())),
                 ("ramp_time", bcs.ramp_time.as_ref().map(|v| v.span())),
             ] {

@@ -165,6 +165,7 @@ pub struct BoundarySpec {
     pub fix: Spanned<Vec<Spanned<String>>>,
     pub velocity: Option<Numbers>,
     pub displacement: Option<Numbers>,
+    pub rotation: Option<Numbers>,
     pub ramp: Option<Spanned<String>>,
     pub ramp_time: Option<Spanned<f64>>,
 }

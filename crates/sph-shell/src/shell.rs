@@ -870,8 +870,8 @@ impl Stage for ShellStage {
 }
 
 /// Supports of a shell: chosen translation and rotation components of selected particles held at
-/// prescribed rates (clamped edges, simple supports, symmetry planes, imposed displacement). Runs after every
-/// force stage; reports the reaction force it exerts.
+/// prescribed rates (clamped edges, simple supports, symmetry planes, imposed displacement or rotation). Runs
+/// after every force stage; reports the reaction force and moment it exerts.
 #[derive(Debug)]
 pub struct ShellSupport {
     pub name: String,
@@ -886,10 +886,15 @@ pub struct ShellSupport {
     /// With a ramp, the held components move by `velocity × duration × ramp(t)` (a displacement-controlled
     /// load); without one, at the constant `velocity`.
     pub ramp: Option<Ramp>,
+    /// Prescribed angular velocity (rad/s, global axes) of the held rotation components, with the same ramp
+    /// as `velocity`: with a ramp the held components turn by `angular_velocity × duration × ramp(t)`. The
+    /// rotation update keeps ω tangent to the shell, so a component along the normal (drilling) has no effect.
+    pub angular_velocity: Vec3,
     /// In-plane mass factor of dynamic relaxation's fictitious masses (1 with physical masses): the
     /// reaction is computed from the force, m (a_n + f a_t).
     pub inplane_mass_factor: f64,
     reaction: Vec3,
+    reaction_moment: Vec3,
 }
 
 impl ShellSupport {
@@ -908,18 +913,22 @@ impl ShellSupport {
             rotation,
             velocity: Vec3::zeros(),
             ramp: None,
+            angular_velocity: Vec3::zeros(),
             inplane_mass_factor: 1.0,
             reaction: Vec3::zeros(),
+            reaction_moment: Vec3::zeros(),
         }
     }
-    fn velocity_at(&self, t: f64) -> Vec3 {
+    /// The ramp's factor on the prescribed rates at `t`.
+    fn rate_factor(&self, t: f64) -> f64 {
         match self.ramp {
-            None | Some(Ramp::Step) => self.velocity,
-            Some(r) => self.velocity * (r.duration() * r.rate(t)),
+            None | Some(Ramp::Step) => 1.0,
+            Some(r) => r.duration() * r.rate(t),
         }
     }
     fn hold_velocities(&self, world: &mut World, t: f64) {
-        let vel = self.velocity_at(t);
+        let vel = self.velocity * self.rate_factor(t);
+        let omega = self.angular_velocity * self.rate_factor(t);
         let n = world.bodies[self.body].particles.len();
         let idx = self.selection.indices(n);
         let b = &mut world.bodies[self.body];
@@ -934,7 +943,7 @@ impl ShellSupport {
         for &i in &idx {
             for c in 0..3 {
                 if self.rotation[c] {
-                    d.angular_velocity[i][c] = 0.0;
+                    d.angular_velocity[i][c] = omega[c];
                 }
             }
         }
@@ -942,6 +951,10 @@ impl ShellSupport {
     /// The reaction force of this support at the last evaluation, N.
     pub fn reaction(&self) -> Vec3 {
         self.reaction
+    }
+    /// The reaction moment (about each particle's own position, summed) on the held rotation components, N m.
+    pub fn reaction_moment(&self) -> Vec3 {
+        self.reaction_moment
     }
 }
 
@@ -978,15 +991,19 @@ impl Stage for ShellSupport {
             }
         }
         let d = b.data_mut::<ShellData>().expect("shell data");
+        let mut moment = Vec3::zeros();
         for &i in &idx {
             for c in 0..3 {
                 if self.rotation[c] {
+                    // the torque on the particle, I α, is what the support balances
+                    moment[c] -= d.inertia[i] * d.angular_acceleration[i][c];
                     d.angular_acceleration[i][c] = 0.0;
                 }
             }
         }
         let _ = ctx;
         self.reaction = reaction;
+        self.reaction_moment = moment;
         Ok(())
     }
     fn after_kick(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
@@ -999,6 +1016,9 @@ impl Stage for ShellSupport {
             (format!("{n}:reaction_x"), self.reaction.x),
             (format!("{n}:reaction_y"), self.reaction.y),
             (format!("{n}:reaction_z"), self.reaction.z),
+            (format!("{n}:reaction_mx"), self.reaction_moment.x),
+            (format!("{n}:reaction_my"), self.reaction_moment.y),
+            (format!("{n}:reaction_mz"), self.reaction_moment.z),
         ]
     }
 }

@@ -418,8 +418,10 @@ pub(super) fn body(
                 if let Some(v) = c.vector(v, "velocity") {
                     s.velocity = v;
                 }
-                if let Some(r) = &bcs.ramp {
-                    c.err("`ramp` goes with `displacement`", span(r));
+                if let Some(rv) = &bcs.rotation {
+                    c.err("give a prescribed `rotation` with `displacement` (both ramped), not with `velocity`", span(rv));
+                } else if let Some(r) = &bcs.ramp {
+                    c.err("`ramp` goes with `displacement` or `rotation`", span(r));
                 }
             }
             (None, Some(d)) => {
@@ -437,9 +439,46 @@ pub(super) fn body(
             }
             (None, None) => {}
         }
+        if let Some(rv) = &bcs.rotation {
+            let ramp = ramp(c, &bcs.ramp, &bcs.ramp_time);
+            match (c.vector(rv, "rotation"), ramp) {
+                (Some(th), Some(Ramp::Linear { duration } | Ramp::Smooth { duration })) => {
+                    if let Some(a) = (0..3).find(|&a| th[a] != 0.0 && !r[a]) {
+                        let axis = ["x", "y", "z"][a];
+                        c.err_help(
+                            format!("a prescribed rotation about {axis} needs that component held"),
+                            span(rv),
+                            format!("add \"r{axis}\" (or \"clamped\") to this boundary's `fix`"),
+                        );
+                    } else if let Some(i) = drilling(&body, &s.selection, th) {
+                        c.err(
+                            format!(
+                                "the prescribed rotation is about the shell's normal at particle {i} (a drilling \
+                                 rotation, not a degree of freedom of this shell)"
+                            ),
+                            span(rv),
+                        );
+                    } else {
+                        s.angular_velocity = th / duration;
+                        s.ramp = ramp;
+                    }
+                }
+                (Some(_), Some(Ramp::Step)) => {
+                    c.err("a prescribed rotation needs a `linear` or `smooth` ramp and `ramp_time`", span(rv))
+                }
+                _ => {}
+            }
+        }
         supports.push(s);
     }
     Some((body, ShellBuild { id, params, relaxation, supports, at: span(b) }))
+}
+
+/// The first selected particle at which the rotation vector `th` lies along the shell's normal (within 1°).
+fn drilling(body: &Body, sel: &Selection, th: Vec3) -> Option<usize> {
+    let d = body.data::<sph_shell::shell::ShellData>()?;
+    let t = th.try_normalize(0.0)?;
+    sel.indices(body.particles.len()).into_iter().find(|&i| t.dot(&d.normal0[i]).abs() > (1f64.to_radians()).cos())
 }
 
 /// The internal-force stage of a shell body (scheduled before the loads).
