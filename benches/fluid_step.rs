@@ -1,7 +1,7 @@
 //! One fluid step (continuity, wall extrapolation, momentum, grid rebuild, integration) of a 3-D water
 //! block resting in a container, at several particle counts, on 1 and 2 threads. Throughput is particles per
 //! second (fluid + walls), i.e. particle-steps per second.
-//! `FISSURE_BENCH_SIZES=10000,100000` picks the approximate fluid particle counts (default 10⁴ and 10⁵).
+//! `FISSURE_BENCH_SIZES=10000,100000` picks the approximate fluid particle counts (default 10⁴, 10⁵ and 10⁶; a few minutes at 10⁶).
 
 #[path = "common/mod.rs"]
 mod common;
@@ -42,7 +42,7 @@ shape = {{ type = "container", min = [0.0, 0.0, 0.0], max = [1.0, 1.0, 1.2], ope
 }
 
 fn bench(c: &mut Criterion) {
-    common::step_bench(c, "fluid_step", &common::sizes(&[10_000, 100_000]), scenario);
+    common::step_bench(c, "fluid_step", &common::sizes(&[10_000, 100_000, 1_000_000]), scenario);
 }
 
 criterion_group!(benches, bench);

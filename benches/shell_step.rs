@@ -1,7 +1,7 @@
 //! One shell step (stress-point strains and resultants, gather of forces and torques, rotation update,
 //! supports) of a clamped steel plate under pressure, at several particle counts, on 1 and 2 threads.
 //! Throughput is shell particles per second, i.e. particle-steps per second.
-//! `FISSURE_BENCH_SIZES=10000,100000,1000000` picks the approximate particle counts (default 10⁴ and 10⁵).
+//! `FISSURE_BENCH_SIZES=10000,100000,1000000` picks the approximate particle counts (default 10⁴, 10⁵ and 10⁶; a few minutes at 10⁶).
 
 #[path = "common/mod.rs"]
 mod common;
@@ -49,7 +49,7 @@ pressure = 1e5
 }
 
 fn bench(c: &mut Criterion) {
-    common::step_bench(c, "shell_step", &common::sizes(&[10_000, 100_000]), scenario);
+    common::step_bench(c, "shell_step", &common::sizes(&[10_000, 100_000, 1_000_000]), scenario);
 }
 
 criterion_group!(benches, bench);
