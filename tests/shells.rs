@@ -292,6 +292,11 @@ fn newton_refuses_what_it_cannot_solve() {
         "fix = [\"clamped\"]\ndisplacement = [0.0, 0.0, 0.1]\nramp = \"linear\"\nramp_time = 1.0",
     ));
     assert!(msg.contains("fixed supports only"), "{msg}");
+    let msg = err(&base.replace(
+        "fix = [\"clamped\"]",
+        "fix = [\"clamped\"]\nrotation = [0.1, 0.0, 0.0]\nramp = \"linear\"\nramp_time = 1.0",
+    ));
+    assert!(msg.contains("fixed supports only"), "{msg}");
     let msg = err(&base.replace("relaxation_tolerance = 1e-8", "relaxation_load_steps = 0"));
     assert!(msg.contains("relaxation_load_steps must be in 1"), "{msg}");
     let msg = err(&base.replace(
@@ -330,4 +335,31 @@ fn regex_line(text: &str, key: &str, value: &str) -> String {
         .map(|l| if l.starts_with(&format!("{key} =")) { format!("{key} = {value}") } else { l.to_string() })
         .collect::<Vec<_>>()
         .join("\n")
+}
+
+#[test]
+fn prescribed_end_rotation_rolls_the_strip_into_a_half_circle() {
+    // the roll-up strip with its tip turned by π about −y (no moment load): exact arc of radius L/π, and the
+    // support's reaction moment is the end moment that would hold that arc, EI π / L = Mmax / 2
+    let text = std::fs::read_to_string(repo_path("scenarios/shell_rollup.toml"))
+        .unwrap()
+        .replace("spacing = 0.25", "spacing = 0.5");
+    let load = text.find("[[load]]").unwrap();
+    let text = format!(
+        "{}{}",
+        &text[..load],
+        "[[body.boundary]]\nregion = { min = [11.99, -1.0, -1.0], max = [12.01, 1.0, 1.0] }\nfix = [\"ry\"]\n\
+         rotation = [0.0, -3.141592653589793, 0.0]\nramp = \"smooth\"\nramp_time = 40.0\n"
+    );
+    let mut s = scene(&text);
+    run_to(&mut s, 80.0);
+    let u = row_displacement(&s, 12.0);
+    let rho = 12.0 / std::f64::consts::PI;
+    let (ue, we) = (rho * (12.0 / rho).sin() - 12.0, rho * (1.0 - (12.0 / rho).cos()));
+    let err = ((u.x - ue).powi(2) + (u.z - we).powi(2)).sqrt() / 12.0;
+    assert!(err < 0.01, "tip ({}, {}) vs ({ue}, {we}): {err}", u.x, u.z);
+    let m = s.monitors().into_iter().find(|(n, _)| n == "support[2]:strip:reaction_my").unwrap().1;
+    let exact = 100.0 * std::f64::consts::PI / 12.0;
+    eprintln!("tip error {:.3} % of L, reaction moment {m:.4} (exact ±{exact:.4})", 100.0 * err);
+    assert!((m.abs() / exact - 1.0).abs() < 0.03, "reaction moment {m} vs ±{exact}");
 }

@@ -112,9 +112,9 @@ impl ShellNewton {
         let mut held_translation = vec![[false; 3]; n];
         let mut held_rotation = vec![[false; 3]; n];
         for s in supports {
-            if s.velocity != Vec3::zeros() {
+            if s.velocity != Vec3::zeros() || s.angular_velocity != Vec3::zeros() {
                 return Err(ShellError::Invalid(format!(
-                    "support `{}`: relaxation = \"newton\" solves for fixed supports only (no prescribed displacement); use kinetic relaxation",
+                    "support `{}`: relaxation = \"newton\" solves for fixed supports only (no prescribed displacement or rotation); use kinetic relaxation",
                     s.name
                 )));
             }

@@ -2,6 +2,7 @@
 //! (`[[body.boundary]]` with rotation components), and the shell-only loads (`moment`, `pressure`).
 
 use super::*;
+use crate::scenario::presets::ShellPreset;
 use sph_shell::mesh::ShellMesh;
 use sph_shell::shell::{shell_body, Relaxation, RotaryInertia, ShellMaterial, ShellParams};
 use sph_shell::{ShellNewton, ShellPointLoad, ShellPressure, ShellRelaxation, ShellStage, ShellSupport};
@@ -238,6 +239,7 @@ fn params(
     b: &Spanned<BodySpec>,
     m: &MaterialSpec,
     density: f64,
+    preset: Option<&ShellPreset>,
 ) -> Option<(ShellParams, Option<Static>)> {
     let bs = b.get_ref();
     let Some(shell) = &bs.shell else {
@@ -262,7 +264,14 @@ fn params(
     let poisson = number(c, &m.poisson, 0.3, 0.0, 0.499, "poisson");
     let kappa = number(c, &m.shear_factor, 5.0 / 6.0, 1e-3, 1.0, "shear_factor");
     let thickness = c.positive(&ss.thickness, "thickness");
-    let ratio = number(c, &ss.smoothing_ratio, 1.0, 0.9, 3.0, "smoothing_ratio");
+    let ratio = number(
+        c,
+        &ss.smoothing_ratio,
+        preset.and_then(|p| p.smoothing_ratio).unwrap_or(1.0),
+        0.9,
+        3.0,
+        "smoothing_ratio",
+    );
     let alpha = number(c, &ss.alpha, 0.1, 0.0, 10.0, "alpha");
     let beta = number(c, &ss.beta, 0.0, 0.0, 10.0, "beta");
     let stab = number(c, &ss.shear_stabilisation, 0.1, 0.0, 10.0, "shear_stabilisation");
@@ -359,7 +368,10 @@ fn params(
     };
     let material = ShellMaterial { density, young: young?, poisson: poisson?, shear_factor: kappa? };
     let mut p = ShellParams::new(material, thickness?);
-    p.stress_points = ss.stress_points.as_ref().is_none_or(|v| *v.get_ref());
+    p.stress_points = match &ss.stress_points {
+        Some(v) => *v.get_ref(),
+        None => preset.and_then(|p| p.stress_points).unwrap_or(true),
+    };
     p.smoothing_ratio = ratio?;
     p.alpha = alpha?;
     p.beta = beta?;
@@ -418,6 +430,7 @@ pub(super) fn body(
     id: usize,
     dim: usize,
     max_particles: usize,
+    preset: Option<&ShellPreset>,
 ) -> Option<(Body, ShellBuild)> {
     let bs = b.get_ref();
     if dim != 3 {
@@ -425,7 +438,7 @@ pub(super) fn body(
         return None;
     }
     refuse_fluid_keys(c, bs);
-    let p = params(c, b, m, density);
+    let p = params(c, b, m, density, preset);
     let mesh = mesh(c, &bs.shape, spacing, max_particles);
     let velocity = match &bs.velocity {
         Some(v) => c.vector(v, "velocity"),
@@ -465,8 +478,13 @@ pub(super) fn body(
                 if let Some(v) = c.vector(v, "velocity") {
                     s.velocity = v;
                 }
-                if let Some(r) = &bcs.ramp {
-                    c.err("`ramp` goes with `displacement`", span(r));
+                if let Some(rv) = &bcs.rotation {
+                    c.err(
+                        "give a prescribed `rotation` with `displacement` (both ramped), not with `velocity`",
+                        span(rv),
+                    );
+                } else if let Some(r) = &bcs.ramp {
+                    c.err("`ramp` goes with `displacement` or `rotation`", span(r));
                 }
             }
             (None, Some(d)) => {
@@ -484,6 +502,36 @@ pub(super) fn body(
             }
             (None, None) => {}
         }
+        if let Some(rv) = &bcs.rotation {
+            let ramp = ramp(c, &bcs.ramp, &bcs.ramp_time);
+            match (c.vector(rv, "rotation"), ramp) {
+                (Some(th), Some(Ramp::Linear { duration } | Ramp::Smooth { duration })) => {
+                    if let Some(a) = (0..3).find(|&a| th[a] != 0.0 && !r[a]) {
+                        let axis = ["x", "y", "z"][a];
+                        c.err_help(
+                            format!("a prescribed rotation about {axis} needs that component held"),
+                            span(rv),
+                            format!("add \"r{axis}\" (or \"clamped\") to this boundary's `fix`"),
+                        );
+                    } else if let Some(i) = drilling(&body, &s.selection, th) {
+                        c.err(
+                            format!(
+                                "the prescribed rotation is about the shell's normal at particle {i} (a drilling \
+                                 rotation, not a degree of freedom of this shell)"
+                            ),
+                            span(rv),
+                        );
+                    } else {
+                        s.angular_velocity = th / duration;
+                        s.ramp = ramp;
+                    }
+                }
+                (Some(_), Some(Ramp::Step)) => {
+                    c.err("a prescribed rotation needs a `linear` or `smooth` ramp and `ramp_time`", span(rv))
+                }
+                _ => {}
+            }
+        }
         supports.push(s);
     }
     Some((body, ShellBuild { id, params, relaxation, supports, at: span(b) }))
@@ -494,6 +542,13 @@ impl ShellBuild {
     pub(super) fn ramp_end(&self, per_body: &[f64]) -> f64 {
         per_body[self.id]
     }
+}
+
+/// The first selected particle at which the rotation vector `th` lies along the shell's normal (within 1°).
+fn drilling(body: &Body, sel: &Selection, th: Vec3) -> Option<usize> {
+    let d = body.data::<sph_shell::shell::ShellData>()?;
+    let t = th.try_normalize(0.0)?;
+    sel.indices(body.particles.len()).into_iter().find(|&i| t.dot(&d.normal0[i]).abs() > (1f64.to_radians()).cos())
 }
 
 /// The internal-force stage of a shell body (scheduled before the loads).
