@@ -26,6 +26,7 @@ OUT = ROOT / "target" / "validation"
 DOC = ROOT / "docs" / "validation"
 REF = ROOT.parent / "shared" / "reference"
 THREADS = 2
+FINEST = False
 
 
 def run(case, scenario, label, subs=(), regex=()):
@@ -230,8 +231,9 @@ def twisted(quick):
 def plate(quick):
     """Clamped plate under a small uniform pressure: w = 0.00126 q a⁴ / D."""
     exact, rows = 0.00126 * 1000 / 18315.0, []
-    for k in ([10, 20] if quick else [10, 20, 40]):
-        h5, info = run("plate", "shell_plate_static.toml", f"a/{k}", regex=[(r"^spacing = .*$", f"spacing = {1.0 / k}")])
+    for k in ([10, 20] if quick else [10, 20, 40] + ([80, 120] if FINEST else [])):
+        h5, info = run("plate", "shell_plate_static.toml", f"a/{k}", regex=[(r"^spacing = .*$", f"spacing = {1.0 / k}")]
+                       + ([(r"^end_time = .*$", "end_time = 0.04")] if k > 40 else []))
         x0, u, _ = final(h5)
         c = np.argmin(np.linalg.norm(x0 - [0.5, 0.5, 0.0], axis=1))
         w = -u[c, 2]
@@ -365,13 +367,15 @@ CASES = dict(cantilever=cantilever, sze=sze, rollup=rollup, twisted=twisted, pla
 
 
 def main():
-    global THREADS
+    global THREADS, FINEST
     ap = argparse.ArgumentParser()
     ap.add_argument("cases", nargs="*", default=list(CASES))
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--quick", action="store_true", help="coarse resolutions only")
+    ap.add_argument("--finest", action="store_true", help="plate: also a/80 and a/120 (≈ 30 min on 1 thread)")
     a = ap.parse_args()
     THREADS = a.threads
+    FINEST = a.finest
     DOC.mkdir(parents=True, exist_ok=True)
     for name in a.cases:
         title, tab, png = CASES[name](a.quick)
