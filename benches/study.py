@@ -113,7 +113,8 @@ FLUID_KNOBS = {
 SHELL_KNOBS = {
     "default": ("scenario defaults (stress points, MLS support 2Δx, Courant 0.5)", None, {}),
     "courant=0.25": ("Courant factor 0.25", set_sim("courant", "0.25"), {"courant": 0.25}),
-    "courant=0.8": ("Courant factor 0.8", set_sim("courant", "0.8"), {"courant": 0.8}),
+    "courant=0.7": ("Courant factor 0.7 (the largest a shell scene accepts; 0.8 was unstable)", set_sim("courant", "0.7"),
+                    {"courant": 0.7}),
     "nodal": ("stress points off (nodal integration)", after_line(r"\[body\.shell\]", "stress_points = false"),
               {"stress_points": False}),
     "support=1.2": ("MLS support 2.4Δx (smoothing_ratio 1.2)", after_line(r"\[body\.shell\]", "smoothing_ratio = 1.2"),

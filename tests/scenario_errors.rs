@@ -217,3 +217,13 @@ fn prescribed_rotations_are_checked() {
     let (msg, _) = shell_broken("fix = [\"clamped\"]", "fix = [\"clamped\"]\nvelocity = [0.0, 0.0, 1.0]");
     assert!(msg.contains("rotation"), "{msg}");
 }
+
+#[test]
+fn a_shell_scene_refuses_a_courant_factor_beyond_its_measured_stability() {
+    let text = SHELL_GOOD.replacen("output_interval = 0.05", "output_interval = 0.05\ncourant = 0.8", 1);
+    let err = fissure::scenario::load_str(&text, Path::new("bad.toml")).err().expect("accepted");
+    let loc = err.locations()[0].clone().unwrap();
+    assert_eq!(loc.key, "simulation.courant", "{err}");
+    assert!(err.to_string().contains("0.7"), "{err}");
+    common::scene(&SHELL_GOOD.replacen("output_interval = 0.05", "output_interval = 0.05\ncourant = 0.7", 1));
+}

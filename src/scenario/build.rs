@@ -46,6 +46,10 @@ impl Quality {
     }
 }
 
+/// The largest Courant factor a scene with shell bodies accepts (measured: 0.7 stable on every shell case of the
+/// speed/accuracy study, 0.8 unstable on the cantilever under kinetic relaxation, which hid the growth).
+pub const SHELL_MAX_COURANT: f64 = 0.7;
+
 /// The `[simulation]` table, checked.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Settings {
@@ -183,6 +187,13 @@ fn settings(c: &mut Checker, s: &Spanned<SimulationSpec>, fluid: bool, shell: bo
             let x = *v.get_ref();
             if !(x > 0.0 && x <= 1.0) {
                 c.err(format!("courant must be in (0, 1], got {x}"), span(v));
+            } else if shell && x > SHELL_MAX_COURANT {
+                c.err_help(
+                    format!("courant {x} is above {SHELL_MAX_COURANT}, the largest a scene with shells accepts"),
+                    span(v),
+                    "the shell's step limits are wave-speed estimates: 0.7 ran stably on every shell benchmark, \
+                     0.8 went unstable on the cantilever (docs/speed-accuracy.md)",
+                );
             }
             x
         }
