@@ -35,23 +35,38 @@ fn acoustic_pulse_travels_at_the_speed_of_sound() {
     assert!((c - 1482.0).abs() / 1482.0 < 0.01, "pulse speed {c:.1} m/s against 1482 m/s");
 }
 
-#[test]
-fn hydrostatic_column_pressure_within_one_percent() {
+/// Worst pressure error along the column's centre line at the end of a hydrostatic run, in ρ₀gH.
+fn hydrostatic_error(replacements: &[(&str, &str)]) -> f64 {
     let dir = tempfile::tempdir().unwrap();
-    // H/40 (the scenario's resolution); damped until 1 s, then free for 0.5 s
-    let text = scenario("hydrostatic_2d", &[("end_time = 2.0", "end_time = 1.5")]);
-    let mut s = scene(&text);
+    let mut s = scene(&scenario("hydrostatic_2d", replacements));
     run(&mut s, dir.path(), "column", None);
     let rows = read_series(&dir.path().join("column.h5"), "pressure_line");
     let last = rows.last().unwrap();
     let scale = 1000.0 * 9.81 * 1.0;
-    let worst = (0..10)
+    (0..10)
         .map(|k| {
             let z = 0.05 + 0.1 * k as f64;
             (last[1 + k] - 1000.0 * 9.81 * (1.0 - z)).abs() / scale
         })
-        .fold(0.0, f64::max);
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn hydrostatic_column_pressure_within_one_percent() {
+    // H/40 (the scenario's resolution); damped until 1 s, then free for 0.5 s
+    let worst = hydrostatic_error(&[("end_time = 2.0", "end_time = 1.5")]);
     assert!(worst <= 0.01, "pressure error {:.2} % of rho0 g H", worst * 100.0);
+}
+
+#[test]
+fn corrected_hydrostatic_column_pressure_within_0_4_percent() {
+    // The same run with the kernel gradient correction: measured 0.24 % at 1.5 s, against 0.84 % without
+    // (docs/validation/notes.md), so the bound fails if the correction is lost.
+    let worst = hydrostatic_error(&[
+        ("end_time = 2.0", "end_time = 1.5"),
+        ("alpha = 0.05\n", "alpha = 0.05\ngradient_correction = true\n"),
+    ]);
+    assert!(worst <= 0.004, "pressure error {:.2} % of rho0 g H", worst * 100.0);
 }
 
 #[test]
@@ -92,19 +107,18 @@ domain = { min = [-1.0, 0.0], max = [1.0, 1.0] }
     }
 }
 
-#[test]
-fn dam_break_is_thread_count_independent() {
-    let text = scenario(
-        "dam_break_mm_2d",
-        &[
-            ("spacing = 0.0014288 ", "spacing = 0.0028576 "),
-            ("spacing = 0.0014288\n", "spacing = 0.0028576\n"),
-            ("end_time = 0.5 ", "end_time = 0.05 "),
-            // every viscous term: artificial and laminar, fluid–fluid and with no-slip walls
-            ("sound_speed = 20.0\n", "sound_speed = 20.0\nviscosity = 1e-3\n"),
-            ("hydrostatic = true\n", "hydrostatic = true\nno_slip = true\n"),
-        ],
-    );
+/// Positions after a short a/20 dam break with every viscous term, on 1 and on 2 threads.
+fn dam_break_on_one_and_two_threads(extra: &[(&str, &str)]) -> Vec<Vec<u64>> {
+    let mut replacements = vec![
+        ("spacing = 0.0014288 ", "spacing = 0.0028576 "),
+        ("spacing = 0.0014288\n", "spacing = 0.0028576\n"),
+        ("end_time = 0.5 ", "end_time = 0.05 "),
+        // every viscous term: artificial and laminar, fluid–fluid and with no-slip walls
+        ("sound_speed = 20.0\n", "sound_speed = 20.0\nviscosity = 1e-3\n"),
+        ("hydrostatic = true\n", "hydrostatic = true\nno_slip = true\n"),
+    ];
+    replacements.extend_from_slice(extra);
+    let text = scenario("dam_break_mm_2d", &replacements);
     let dir = tempfile::tempdir().unwrap();
     let mut out = Vec::new();
     for threads in [1, 2] {
@@ -114,25 +128,48 @@ fn dam_break_is_thread_count_independent() {
             s.world.bodies[0].particles.position.iter().flat_map(|v| [v.x.to_bits(), v.y.to_bits()]).collect();
         out.push(p);
     }
+    out
+}
+
+#[test]
+fn dam_break_is_thread_count_independent() {
+    let out = dam_break_on_one_and_two_threads(&[]);
     assert!(out[0] == out[1], "positions differ between 1 and 2 threads");
+}
+
+#[test]
+fn corrected_dam_break_is_thread_count_independent() {
+    let out = dam_break_on_one_and_two_threads(&[("alpha = 0.02\n", "alpha = 0.02\ngradient_correction = true\n")]);
+    assert!(out[0] == out[1], "positions differ between 1 and 2 threads");
+    // and the correction did change the run
+    let plain = dam_break_on_one_and_two_threads(&[]);
+    assert!(out[0] != plain[0], "gradient_correction = true gave the uncorrected positions");
 }
 
 /// Front position Z/a of the Martin & Moyce dam break at spacing a/k against the data, T = t √(2g/a).
 fn martin_moyce_front(k: f64, end_time: &str) -> Vec<(f64, f64, f64)> {
+    martin_moyce(k, end_time, &[]).0
+}
+
+/// [`martin_moyce_front`] with extra replacements; also returns the deepest excursion of a fluid particle
+/// below the floor over the series times, in spacings (≤ 0: none crossed).
+fn martin_moyce(k: f64, end_time: &str, extra: &[(&str, &str)]) -> (Vec<(f64, f64, f64)>, f64) {
     let a = 0.05715;
     let dx = a / k;
-    let text = scenario(
-        "dam_break_mm_2d",
-        &[
-            ("spacing = 0.0014288 ", &format!("spacing = {dx} ")),
-            ("spacing = 0.0014288\n", &format!("spacing = {dx}\n")),
-            ("end_time = 0.5 ", &format!("end_time = {end_time} ")),
-        ],
-    );
+    let (spacing1, spacing2, end) =
+        (format!("spacing = {dx} "), format!("spacing = {dx}\n"), format!("end_time = {end_time} "));
+    let mut replacements = vec![
+        ("spacing = 0.0014288 ", &spacing1[..]),
+        ("spacing = 0.0014288\n", &spacing2[..]),
+        ("end_time = 0.5 ", &end[..]),
+    ];
+    replacements.extend_from_slice(extra);
+    let text = scenario("dam_break_mm_2d", &replacements);
     let dir = tempfile::tempdir().unwrap();
     let mut s = scene(&text);
     run(&mut s, dir.path(), "mm", None);
     let front = read_series(&dir.path().join("mm.h5"), "front");
+    let floor = read_series(&dir.path().join("mm.h5"), "y_min").iter().map(|r| -r[1]).fold(f64::MIN, f64::max) / dx;
     let data = std::fs::read_to_string(repo_path("../shared/reference/dam_break_martin_moyce.csv"))
         .or_else(|_| std::fs::read_to_string(repo_path("tests/data/dam_break_martin_moyce.csv")))
         .unwrap();
@@ -149,19 +186,33 @@ fn martin_moyce_front(k: f64, end_time: &str) -> Vec<(f64, f64, f64)> {
         let x = p[1] + (q[1] - p[1]) * (t - p[0]) / (q[0] - p[0]);
         out.push((v[0], v[1], (x + dx / 2.0) / a));
     }
-    out
+    (out, floor)
+}
+
+fn assert_front_in_bracket(pts: &[(f64, f64, f64)]) {
+    assert!(pts.len() >= 5);
+    for &(t, exp, sim) in pts {
+        assert!(sim >= 0.95 * exp, "T = {t}: front {sim:.3} behind the experiment {exp:.3}");
+        assert!(sim <= 1.0 + 2.0 * t, "T = {t}: front {sim:.3} ahead of the shallow-water front {:.3}", 1.0 + 2.0 * t);
+    }
 }
 
 #[test]
 fn dam_break_front_lies_between_the_experiment_and_shallow_water_theory() {
     // Inviscid solutions run ahead of Martin & Moyce's measurements (gate opening, friction), and no flow
     // outruns the shallow-water (Ritter) front Z/a = 1 + 2T. The coarse run must stay in that bracket.
-    let pts = martin_moyce_front(20.0, "0.27");
-    assert!(pts.len() >= 5);
-    for (t, exp, sim) in pts {
-        assert!(sim >= 0.95 * exp, "T = {t}: front {sim:.3} behind the experiment {exp:.3}");
-        assert!(sim <= 1.0 + 2.0 * t, "T = {t}: front {sim:.3} ahead of the shallow-water front {:.3}", 1.0 + 2.0 * t);
-    }
+    assert_front_in_bracket(&martin_moyce_front(20.0, "0.27"));
+}
+
+#[test]
+fn corrected_dam_break_stays_in_the_bracket_and_inside_the_tank() {
+    // With the gradient correction, through the impact on the far wall and the run-back (T = 9.3): the front
+    // bracket as above, and no particle more than 2 spacings into the floor's 3 layers (correcting the wall
+    // pairs' pressure force too was measured to shoot a particle 44 spacings through the floor at a/20;
+    // the plain run reaches 1.1 spacings, docs/validation/notes.md).
+    let (pts, floor) = martin_moyce(20.0, "0.5", &[("alpha = 0.02\n", "alpha = 0.02\ngradient_correction = true\n")]);
+    assert_front_in_bracket(&pts);
+    assert!(floor <= 2.0, "a fluid particle went {floor:.2} spacings into the floor");
 }
 
 #[test]

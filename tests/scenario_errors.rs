@@ -132,6 +132,17 @@ fn displacement_control_on_a_non_shell_boundary_is_refused() {
 }
 
 #[test]
+fn gradient_correction_must_be_a_boolean_and_belongs_to_fluids() {
+    let (msg, line, _, key) = broken("density = 1000.0", "density = 1000.0\ngradient_correction = \"yes\"");
+    assert_eq!((line, key.as_str()), (9, "material[0].gradient_correction"), "{msg}");
+    assert!(msg.contains("invalid type"), "{msg}");
+    // the switch would do nothing on a particles body: refused, naming the body
+    let (msg, line, col, key) = broken("density = 1000.0", "density = 1000.0\ngradient_correction = true");
+    assert_eq!((line, col, key.as_str()), (9, 23, "material[0].gradient_correction"), "{msg}");
+    assert!(msg.contains("applies to fluids only") && msg.contains("body `b`"), "{msg}");
+}
+
+#[test]
 fn shell_without_its_table_is_refused() {
     let (msg, _, _, key) = broken("kind = \"particles\"", "kind = \"shell\"");
     assert!(key.starts_with("body[0]"), "{key}: {msg}");

@@ -7,8 +7,11 @@
   docs/validation/dam_break_wall_pressure.csv   the wall-pressure probes (compared afterwards)
 
 Usage:  python3 benches/validation/fluids.py [case ...] [--threads N] [--divisions K ...]
+                [--hydrostatic-divisions K ...] [--gradient-correction]
 Cases:  hydrostatic acoustic martin_moyce koshizuka_oka martin_moyce_viscous koshizuka_oka_viscous
-        wall_pressure orifice (default: all); --divisions replaces the dam breaks' resolutions (width / K)
+        wall_pressure orifice (default: all); --divisions replaces the dam breaks' resolutions (width / K),
+        --hydrostatic-divisions the column's (H / K, default 20 40 80); --gradient-correction runs every case
+        with `gradient_correction = true` in the fluid's material (files and labels marked "+L")
 Needs:  cargo build --release; pip install h5py matplotlib numpy
 """
 import argparse, csv, re, subprocess, sys, time
@@ -34,11 +37,15 @@ def run(case, scenario, spacing, label, threads, extra=()):
     """Runs `scenario` with every `spacing = ...` replaced; returns (h5 path, info dict)."""
     text = (ROOT / "scenarios" / scenario).read_text()
     text = re.sub(r"^spacing = [0-9.eE+-]+", f"spacing = {spacing!r}", text, flags=re.M)
+    if CORRECTION:
+        text, n = re.subn(r"^(sound_speed = .*)$", r"\1\ngradient_correction = true", text, count=1, flags=re.M)
+        assert n == 1, f"no fluid material in {scenario}"
+        label += " +L"
     for a, b in extra:
         assert a in text, f"`{a}` not in {scenario}"
         text = text.replace(a, b)
     OUT.mkdir(parents=True, exist_ok=True)
-    stem = f"{case}_{label}".replace("/", "_")
+    stem = f"{case}_{label}".replace("/", "_").replace(" +", "+")
     toml = OUT / f"{stem}.toml"
     toml.write_text(text)
     h5 = OUT / f"{stem}.h5"
@@ -74,7 +81,7 @@ def hydrostatic(threads):
     fig, ax = plt.subplots(figsize=(5, 4))
     z = 0.05 + 0.1 * np.arange(10)
     exact = 1000 * G * (H - z)
-    for k in (20, 40, 80):
+    for k in HYDROSTATIC_DIVISIONS:
         h5, info = run("hydrostatic", "hydrostatic_2d.toml", H / k, f"H/{k}", threads)
         s = series(h5, "pressure_line")
         err = np.abs(s[:, 1:] - exact).max(axis=1) / (1000 * G * H)
@@ -158,6 +165,8 @@ def dam_break(threads, case, scenario, width, csvname, label_char, divisions, ex
 
 
 DIVISIONS = (20, 40, 60)
+HYDROSTATIC_DIVISIONS = (20, 40, 80)
+CORRECTION = False
 # water's viscosity and a no-slip tank (the physically justified options); both scenarios spell these lines
 VISCOUS = (("alpha = 0.02\n", "alpha = 0.02\nviscosity = 1.0e-3\n"), ("hydrostatic = true\n", "hydrostatic = true\nno_slip = true\n"))
 FRONT = ("front = furthest particle within 0.1a of the floor + Δx/2; relative error of Z/a at the data times, "
@@ -262,10 +271,15 @@ def main():
     ap.add_argument("cases", nargs="*", default=list(CASES))
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--divisions", type=int, nargs="+", help="dam-break resolutions, width / K (default 20 40 60)")
+    ap.add_argument("--hydrostatic-divisions", type=int, nargs="+", help="column resolutions, H / K (default 20 40 80)")
+    ap.add_argument("--gradient-correction", action="store_true", help="fluid materials get gradient_correction = true")
     args = ap.parse_args()
+    global DIVISIONS, HYDROSTATIC_DIVISIONS, CORRECTION
     if args.divisions:
-        global DIVISIONS
         DIVISIONS = tuple(args.divisions)
+    if args.hydrostatic_divisions:
+        HYDROSTATIC_DIVISIONS = tuple(args.hydrostatic_divisions)
+    CORRECTION = args.gradient_correction
     if not EXE.exists():
         sys.exit(f"{EXE} not found: run `cargo build --release` first")
     DOC.mkdir(parents=True, exist_ok=True)

@@ -481,6 +481,23 @@ fn refuse_fluid_keys(c: &mut Checker, bs: &BodySpec) {
     }
 }
 
+/// Errors for the fluid-only numerical switches of a material used by a body of another kind (physical
+/// properties such as `sound_speed` may be shared; a switch that would silently do nothing may not).
+fn refuse_fluid_material_keys(c: &mut Checker, m: &MaterialSpec, bs: &BodySpec) {
+    if let Some(v) = &m.gradient_correction {
+        c.err_help(
+            format!(
+                "`gradient_correction` of material `{}` applies to fluids only, and body `{}` is a {}",
+                m.name.get_ref(),
+                bs.name.get_ref(),
+                bs.kind.get_ref()
+            ),
+            span(v),
+            "give the fluid its own material",
+        );
+    }
+}
+
 /// A boundary's optional `region`: `Ok(None)` for the whole body, `Err` when it is invalid (already reported).
 fn boundary_region(c: &mut Checker, region: &Option<Spanned<RegionSpec>>) -> Result<Option<(Vec3, Vec3)>, ()> {
     match region {
@@ -665,6 +682,9 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
             }
         } else {
             refuse_fluid_keys(&mut c, bs);
+            if let Ok((_, m)) = material {
+                refuse_fluid_material_keys(&mut c, m, bs);
+            }
         }
         for bc in &bs.boundary {
             let bcs = bc.get_ref();
@@ -994,6 +1014,7 @@ fn no_material() -> MaterialSpec {
         alpha: None,
         beta: None,
         density_diffusion: None,
+        gradient_correction: None,
         viscosity: None,
         young: None,
         poisson: None,
@@ -1091,6 +1112,7 @@ fn fluid_params(c: &mut Checker, m: &MaterialSpec, bs: &BodySpec, settings: &Set
         no_slip: bs.no_slip.as_ref().is_some_and(|v| *v.get_ref()),
         gravity: settings.gravity,
         domain: domain?,
+        gradient_correction: m.gradient_correction.as_ref().is_some_and(|v| *v.get_ref()),
     })
 }
 

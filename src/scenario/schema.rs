@@ -69,6 +69,7 @@ pub struct MaterialSpec {
     pub alpha: Option<Spanned<f64>>,
     pub beta: Option<Spanned<f64>>,
     pub density_diffusion: Option<Spanned<f64>>,
+    pub gradient_correction: Option<Spanned<bool>>,
     pub viscosity: Option<Spanned<f64>>,
     // solid and shell properties
     pub young: Option<Spanned<f64>>,

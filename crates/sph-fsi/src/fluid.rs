@@ -20,19 +20,28 @@
 //!      particles, and with no-slip walls through their ghost velocity −ṽ). Both dissipate what they remove
 //!      from the kinetic energy (the `dissipated` share); the laminar term limits the step to
 //!      Δt ≤ 0.125 h² ρ_min/μ;
+//! - with `gradient_correction`, the continuity sweep also accumulates the moment matrix
+//!   B_i = Σ_j V_j ∇_iW_ij ⊗ (x_j − x_i) over fluid and wall neighbours (V_j = m_j/ρ_j, walls their volume)
+//!   and L_i = B_i⁻¹ (the identity, counted as a fallback, where the condition estimate of B_i exceeds
+//!   [`CORRECTION_MAX_CONDITION`]). The velocity divergence of step 1 uses L_i∇_iW_ij (fluid and wall
+//!   pairs) and the pressure term of step 3 between fluid particles becomes
+//!   −Σ_j m_j (p_i/ρ_i² L_i + p_j/ρ_j² L_j)∇_iW_ij: antisymmetric in i, j, so momentum is conserved pairwise,
+//!   and exactly the work of the corrected continuity equation, so the fluid's energy balance holds.
+//!   The diffusion and viscous terms, and the wall pairs of step 3, keep the plain gradient;
 //!
 //! Every loop writes only its own particle's entry; neighbours come from the scene's grid in a fixed
 //! order, so results do not depend on the thread count.
 
 use crate::eos::{Eos, Tension};
 use rayon::prelude::*;
+use sph_core::correction::MomentMatrix;
 use sph_core::grid::Aabb;
 use sph_core::kernel::Kernel;
 use sph_core::particles::FieldRef;
 use sph_core::reduce;
 use sph_core::stage::{Access, EnergyShare, SimError, Stage, StepCtx, StepLimit};
 use sph_core::world::{BodyData, BodyId, World};
-use sph_core::Vec3;
+use sph_core::{Mat3, Vec3};
 use std::any::Any;
 
 /// The fluid's own fields.
@@ -114,7 +123,16 @@ pub struct FluidParams {
     pub gravity: Vec3,
     /// Open domain: particles leaving this box are removed.
     pub domain: Option<Aabb>,
+    /// First-order kernel gradient correction (see [`CORRECTION_MAX_CONDITION`]) in the continuity equation
+    /// and the momentum pressure term.
+    pub gradient_correction: bool,
 }
+
+/// With the gradient correction on, a particle whose moment matrix B_i has a condition estimate
+/// (‖B‖₁‖B⁻¹‖₁) above this keeps the plain kernel gradient. A particle inside a full, regular neighbourhood
+/// has a condition near 1 and one at a flat free surface or a wall about 3–6; a fragment of a splash with a
+/// handful of neighbours in a line lies far beyond.
+pub const CORRECTION_MAX_CONDITION: f64 = 50.0;
 
 /// The fluid stage of one fluid body and the wall bodies that bound it.
 pub struct FluidStage {
@@ -133,6 +151,10 @@ pub struct FluidStage {
     tension_clamps: u64,
     outflow_mass: f64,
     outflow_count: u64,
+    /// The correction matrices L_i of the last force evaluation (gradient correction only; identity where
+    /// the particle fell back to the plain gradient).
+    correction: Vec<Mat3>,
+    correction_fallbacks: u64,
     name: String,
 }
 
@@ -153,6 +175,8 @@ impl FluidStage {
             tension_clamps: 0,
             outflow_mass: 0.0,
             outflow_count: 0,
+            correction: Vec::new(),
+            correction_fallbacks: 0,
             name,
         }
     }
@@ -167,6 +191,16 @@ impl FluidStage {
     /// How many times a pressure was clamped by the tension cut-off.
     pub fn tension_clamps(&self) -> u64 {
         self.tension_clamps
+    }
+    /// With the gradient correction: the matrices L_i of the last force evaluation, one per fluid particle
+    /// (the identity where the particle kept the plain gradient); empty without it.
+    pub fn correction_matrices(&self) -> &[Mat3] {
+        &self.correction
+    }
+    /// With the gradient correction: how many times, summed over steps and particles, a particle kept the
+    /// plain gradient because its moment matrix was ill-conditioned.
+    pub fn correction_fallbacks(&self) -> u64 {
+        self.correction_fallbacks
     }
 
     fn data<'w>(&self, world: &'w World) -> &'w FluidData {
@@ -304,31 +338,79 @@ impl Stage for FluidStage {
         let wall_vc = &self.wall_vc;
 
         // 1. continuity with the velocities the positions just drifted with: ρ_{n+1} = ρ_n + Δt Dρ
-        let rate: Vec<f64> = (0..nf)
-            .into_par_iter()
-            .with_min_len(256)
-            .map(|i| {
-                let (vi, ri) = (fl.velocity[i], data.density[i]);
-                let mut drho = 0.0;
-                grid.for_each_neighbor(i, |j, d, r| {
-                    let gw = kernel.grad_with_r(-d, r, h);
-                    if j < nf {
-                        drho += fl.mass[j] * (vi - fl.velocity[j]).dot(&gw);
-                        if let Some(dc) = delta {
-                            let rj = data.density[j];
-                            let psi = (rj - ri) - eos.rho0 * g.dot(&d) / (c0 * c0);
-                            drho += dc * psi * d.dot(&gw) / (r * r) * fl.mass[j] / rj;
+        let plain = || -> Vec<f64> {
+            (0..nf)
+                .into_par_iter()
+                .with_min_len(256)
+                .map(|i| {
+                    let (vi, ri) = (fl.velocity[i], data.density[i]);
+                    let mut drho = 0.0;
+                    grid.for_each_neighbor(i, |j, d, r| {
+                        let gw = kernel.grad_with_r(-d, r, h);
+                        if j < nf {
+                            drho += fl.mass[j] * (vi - fl.velocity[j]).dot(&gw);
+                            if let Some(dc) = delta {
+                                let rj = data.density[j];
+                                let psi = (rj - ri) - eos.rho0 * g.dot(&d) / (c0 * c0);
+                                drho += dc * psi * d.dot(&gw) / (r * r) * fl.mass[j] / rj;
+                            }
+                        } else {
+                            // walls show the fluid's velocity with its normal part mirrored: impermeable, and
+                            // consistent for the tangential divergence near the wall
+                            let k = j - nf;
+                            drho += wall_rho[k] * wall_volume[k] * (vi - wall_vc[k]).dot(&gw);
                         }
-                    } else {
-                        // walls show the fluid's velocity with its normal part mirrored: impermeable, and
-                        // consistent for the tangential divergence near the wall
-                        let k = j - nf;
-                        drho += wall_rho[k] * wall_volume[k] * (vi - wall_vc[k]).dot(&gw);
-                    }
-                });
-                drho
-            })
-            .collect();
+                    });
+                    drho
+                })
+                .collect()
+        };
+        let correct = self.params.gradient_correction;
+        let dim = w.dim;
+        // With the gradient correction, the same sweep accumulates B_i = Σ_j V_j ∇_iW_ij ⊗ (x_j − x_i) and
+        // T_i = Σ_j m_j (v_i − v_j) ⊗ ∇_iW_ij, and Dρ_i = L_i : T_i = Σ_j m_j v_ij·(L_i ∇_iW_ij), L_i = B_i⁻¹.
+        let corrected = || -> Vec<(f64, Mat3, bool)> {
+            (0..nf)
+                .into_par_iter()
+                .with_min_len(256)
+                .map(|i| {
+                    let (vi, ri) = (fl.velocity[i], data.density[i]);
+                    let mut b = MomentMatrix::new(dim);
+                    let mut t = Mat3::zeros();
+                    let mut diff = 0.0;
+                    grid.for_each_neighbor(i, |j, d, r| {
+                        let gw = kernel.grad_with_r(-d, r, h);
+                        if j < nf {
+                            let rj = data.density[j];
+                            b.add(fl.mass[j] / rj, &gw, &d);
+                            t += (vi - fl.velocity[j]) * (gw * fl.mass[j]).transpose();
+                            if let Some(dc) = delta {
+                                let psi = (rj - ri) - eos.rho0 * g.dot(&d) / (c0 * c0);
+                                diff += dc * psi * d.dot(&gw) / (r * r) * fl.mass[j] / rj;
+                            }
+                        } else {
+                            let k = j - nf;
+                            b.add(wall_volume[k], &gw, &d);
+                            t += (vi - wall_vc[k]) * (gw * (wall_rho[k] * wall_volume[k])).transpose();
+                        }
+                    });
+                    let (l, ok) = match b.inverse(CORRECTION_MAX_CONDITION) {
+                        Ok(l) => (l, true),
+                        Err(_) => (Mat3::identity(), false),
+                    };
+                    (l.component_mul(&t).sum() + diff, l, !ok)
+                })
+                .collect()
+        };
+        let (rate, lmat, fallbacks) = if correct {
+            let c = corrected();
+            let fallbacks = c.iter().filter(|x| x.2).count() as u64;
+            let rate: Vec<f64> = c.iter().map(|x| x.0).collect();
+            let lmat: Vec<Mat3> = c.into_iter().map(|x| x.1).collect();
+            (rate, lmat, fallbacks)
+        } else {
+            (plain(), Vec::new(), 0)
+        };
         // with a tension cut-off, a density below the cut-off's is a separated fluid: it is held there
         let rho_min = match self.params.tension {
             Tension::Cutoff { p_min } => eos.density(p_min),
@@ -380,6 +462,7 @@ impl Stage for FluidStage {
             .map(|i| {
                 let (vi, ri, pi) = (fl.velocity[i], rho[i], pressure[i]);
                 let pri = pi / (ri * ri);
+                let li = if correct { lmat[i] } else { Mat3::identity() };
                 let (mut acc, mut visc_acc) = (Vec3::zeros(), Vec3::zeros());
                 grid.for_each_neighbor(i, |j, d, r| {
                     let gw = kernel.grad_with_r(-d, r, h);
@@ -398,7 +481,16 @@ impl Stage for FluidStage {
                     } else {
                         0.0
                     };
-                    acc -= gw * (mj * (pri + pj / (rj * rj) + pi_ij));
+                    if correct && j < nf {
+                        // p_i/ρ_i² L_i∇W_ij + p_j/ρ_j² L_j∇W_ij: antisymmetric in i, j (momentum), and the
+                        // work of the corrected continuity equation (energy). Wall pairs keep the plain
+                        // gradient: a near-wall particle's L_i in an impact must not turn the wall's push
+                        let lgi = li * gw;
+                        let lgj = lmat[j] * gw;
+                        acc -= lgi * (mj * pri) + lgj * (mj * pj / (rj * rj)) + gw * (mj * pi_ij);
+                    } else {
+                        acc -= gw * (mj * (pri + pj / (rj * rj) + pi_ij));
+                    }
                     visc_acc -= gw * (mj * pi_ij);
                     if two_mu > 0.0 && (j < nf || no_slip) {
                         // Morris et al. (1997): x_ij·∇_iW_ij < 0, so this damps v_ij = v_i − v_j
@@ -414,6 +506,8 @@ impl Stage for FluidStage {
         let power = reduce::sum(out.len(), |i| out[i].1);
         self.dissipated -= power * ctx.dt;
         self.tension_clamps += clamps + wall_clamps;
+        self.correction_fallbacks += fallbacks;
+        self.correction = lmat;
         for (k, s) in wall_state.iter().enumerate() {
             self.wall_p[k] = s.0;
             self.wall_rho[k] = s.1;
@@ -442,12 +536,16 @@ impl Stage for FluidStage {
 
     fn monitors(&self, world: &World) -> Vec<(String, f64)> {
         let name = &world.bodies[self.fluid].name;
-        vec![
+        let mut m = vec![
             (format!("{name}.outflow_mass"), self.outflow_mass),
             (format!("{name}.outflow_count"), self.outflow_count as f64),
             (format!("{name}.tension_clamps"), self.tension_clamps as f64),
             (format!("{name}.max_pressure"), self.data(world).pressure.iter().copied().fold(f64::NAN, f64::max)),
-        ]
+        ];
+        if self.params.gradient_correction {
+            m.push((format!("{name}.correction_fallbacks"), self.correction_fallbacks as f64));
+        }
+        m
     }
 
     fn energy(&self, world: &World) -> EnergyShare {
@@ -455,5 +553,116 @@ impl Stage for FluidStage {
         let d = self.data(world);
         let internal = reduce::sum(p.len(), |i| p.mass[i] * self.params.eos.energy_per_mass(d.density[i]));
         EnergyShare { internal, dissipated: self.dissipated, ..Default::default() }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eos::EosKind;
+    use sph_core::grid::{GridConfig, NeighborGrid};
+    use sph_core::kernel::KernelKind;
+    use sph_core::particles::ParticleSet;
+    use sph_core::world::{Body, BodyKind};
+
+    /// A jittered 2-D water block (free surface on top and at both sides) standing on three wall layers;
+    /// one force evaluation with the gradient correction on. Returns the world, the stage, h and the fluid
+    /// particles' volumes m/ρ at the evaluation (before it updated the densities).
+    fn block_on_a_wall() -> (World, FluidStage, f64, Vec<f64>) {
+        let dx = 0.05;
+        let jitter = |k: usize, s: f64| 0.2 * dx * (s * k as f64).sin();
+        let mut fluid = Vec::new();
+        for j in 0..6 {
+            for i in 0..10 {
+                let k = fluid.len();
+                fluid.push(Vec3::new(
+                    (i as f64 + 0.5) * dx + jitter(k, 1.7),
+                    (j as f64 + 0.5) * dx + jitter(k, 2.3),
+                    0.0,
+                ));
+            }
+        }
+        let wall: Vec<Vec3> = (0..3)
+            .flat_map(|j| (-3..13).map(move |i| Vec3::new((i as f64 + 0.5) * dx, -(j as f64 + 0.5) * dx, 0.0)))
+            .collect();
+        let rho0 = 1000.0;
+        let mut world = World::new(2);
+        let mut f = Body::new("water", BodyKind::Fluid, ParticleSet::new(fluid, dx * dx, rho0), dx);
+        // a non-uniform density, so that V_j = m_j/ρ_j differs from particle to particle
+        let mut data = FluidData::new(f.particles.len(), rho0);
+        for (k, r) in data.density.iter_mut().enumerate() {
+            *r = rho0 * (1.0 + 0.01 * (0.9 * k as f64).cos());
+        }
+        let volumes: Vec<f64> = data.density.iter().zip(&f.particles.mass).map(|(r, m)| m / r).collect();
+        f.data = Some(Box::new(data));
+        let mut wb = Body::new("tank", BodyKind::Wall, ParticleSet::new(wall, dx * dx, rho0), dx);
+        wb.fixed = true;
+        world.bodies.push(f);
+        world.bodies.push(wb);
+        let h = 1.3 * dx;
+        let kernel = Kernel::new(KernelKind::WendlandC2, 2);
+        world.grid = Some(
+            NeighborGrid::new(GridConfig { radius: kernel.radius(h), dim: 2, domain: None, periodic: [false; 3] })
+                .unwrap(),
+        );
+        world.grid_bodies = vec![0, 1];
+        world.update_grid();
+        let params = FluidParams {
+            eos: Eos { kind: EosKind::Tait { gamma: 7.0 }, rho0, c0: 20.0, background: 0.0 },
+            tension: Tension::Cutoff { p_min: 0.0 },
+            alpha: 0.02,
+            beta: 0.0,
+            viscosity: 0.0,
+            delta: Some(0.1),
+            no_slip: false,
+            gravity: Vec3::new(0.0, -9.81, 0.0),
+            domain: None,
+            gradient_correction: true,
+        };
+        let mut stage = FluidStage::new(0, vec![1], params, kernel, h, "fluid:water".into());
+        stage.init(&mut world).unwrap();
+        stage.forces(&mut world, &StepCtx { time: 0.0, dt: 1e-5, step: 0 }).unwrap();
+        (world, stage, h, volumes)
+    }
+
+    #[test]
+    fn corrected_gradient_of_a_linear_field_is_exact_at_the_free_surface_and_the_wall() {
+        let (world, stage, h, volumes) = block_on_a_wall();
+        let grid = world.grid.as_ref().unwrap();
+        let nf = grid.body_offsets()[1];
+        let a = Vec3::new(1.7, -0.4, 0.0);
+        let f = |x: &Vec3| a.dot(x) + 0.9;
+        let l = stage.correction_matrices();
+        assert_eq!(l.len(), nf);
+        assert_eq!(stage.correction_fallbacks(), 0, "every particle of the block has a well-posed neighbourhood");
+        let (mut worst_plain, mut worst_corrected) = (0.0f64, 0.0f64);
+        for i in 0..nf {
+            let xi = grid.position(i);
+            let mut raw = Vec3::zeros();
+            grid.for_each_neighbor(i, |j, d, r| {
+                let v = if j < nf { volumes[j] } else { stage.wall_volume[j - nf] };
+                raw += stage.kernel.grad_with_r(-d, r, h) * (v * (f(&(xi + d)) - f(&xi)));
+            });
+            worst_plain = worst_plain.max((raw - a).norm() / a.norm());
+            worst_corrected = worst_corrected.max((l[i] * raw - a).norm() / a.norm());
+        }
+        assert!(worst_corrected < 1e-10, "corrected gradient off by {worst_corrected:.2e} (relative)");
+        assert!(
+            worst_plain > 0.2,
+            "the plain gradient is unexpectedly exact ({worst_plain:.3}): the test shows nothing"
+        );
+    }
+
+    #[test]
+    fn a_lone_particle_keeps_the_plain_gradient_and_is_counted() {
+        let (mut world, mut stage, _, _) = block_on_a_wall();
+        // a splash droplet far above the block: no neighbour at all
+        let b = &mut world.bodies[0];
+        b.particles.position[59] = Vec3::new(0.25, 2.0, 0.0);
+        world.update_grid();
+        stage.forces(&mut world, &StepCtx { time: 0.0, dt: 1e-5, step: 1 }).unwrap();
+        assert_eq!(stage.correction_fallbacks(), 1);
+        assert_eq!(stage.correction_matrices()[59], Mat3::identity());
+        assert!(stage.monitors(&world).iter().any(|(n, v)| n == "water.correction_fallbacks" && *v == 1.0));
     }
 }

@@ -372,6 +372,7 @@ pub(super) fn body(
         return None;
     }
     refuse_fluid_keys(c, bs);
+    refuse_fluid_material_keys(c, m, bs);
     let p = params(c, b, m, density);
     let mesh = mesh(c, &bs.shape, spacing, max_particles);
     let velocity = match &bs.velocity {
