@@ -132,6 +132,15 @@ impl Kernel {
         }
     }
 
+    /// (dW/dr)/r, so that ∇_i W(x_i − x_j) = (x_i − x_j) × this; 0 at r ≈ 0 (as [`Kernel::grad_with_r`]).
+    #[inline]
+    pub fn grad_factor(&self, r: f64, h: f64) -> f64 {
+        if r <= 1e-14 * h {
+            return 0.0;
+        }
+        self.dw_dr(r, h) / r
+    }
+
     /// ∇_i W(x_i − x_j) for `rij = x_i − x_j` whose length `r` is already known.
     #[inline]
     pub fn grad_with_r(&self, rij: Vec3, r: f64, h: f64) -> Vec3 {

@@ -35,7 +35,7 @@
 use crate::eos::{Eos, Tension};
 use rayon::prelude::*;
 use sph_core::correction::MomentMatrix;
-use sph_core::grid::Aabb;
+use sph_core::grid::{Aabb, NeighborGrid};
 use sph_core::kernel::Kernel;
 use sph_core::particles::FieldRef;
 use sph_core::reduce;
@@ -134,6 +134,60 @@ pub struct FluidParams {
 /// handful of neighbours in a line lies far beyond.
 pub const CORRECTION_MAX_CONDITION: f64 = 50.0;
 
+/// Fluid particles per chunk of the recorded neighbour pairs (fixed: results do not depend on it or on the
+/// thread count, only the parallel granularity does).
+const PAIR_CHUNK: usize = 128;
+
+/// One neighbour pair as the continuity sweep saw it.
+#[derive(Clone, Copy, Debug)]
+struct Pair {
+    /// Global (grid) index of the neighbour.
+    j: u32,
+    /// x_j − x_i and its length.
+    d: Vec3,
+    r: f64,
+    /// (dW/dr)/r: ∇_iW_ij = −d f.
+    f: f64,
+}
+
+/// The pairs of PAIR_CHUNK consecutive fluid particles: particle k's are pairs[start[k]..start[k + 1]].
+/// The buffers are kept from step to step, so a step allocates nothing here once they have grown.
+#[derive(Clone, Debug, Default)]
+struct PairChunk {
+    start: Vec<u32>,
+    pairs: Vec<Pair>,
+}
+
+impl PairChunk {
+    fn clear(&mut self) {
+        self.start.clear();
+        self.pairs.clear();
+    }
+    /// Closes the last particle's range.
+    fn seal(&mut self) {
+        self.start.push(self.pairs.len() as u32);
+    }
+}
+
+/// Sweeps particle `i`'s neighbours, appends them to `chunk` as the next particle's pairs, and calls
+/// `each(j, x_j − x_i, r, ∇_iW_ij)` for each.
+#[inline]
+fn record(
+    grid: &NeighborGrid,
+    kernel: Kernel,
+    h: f64,
+    chunk: &mut PairChunk,
+    i: usize,
+    mut each: impl FnMut(usize, Vec3, f64, Vec3),
+) {
+    chunk.start.push(chunk.pairs.len() as u32);
+    grid.for_each_neighbor(i, |j, d, r| {
+        let f = kernel.grad_factor(r, h);
+        chunk.pairs.push(Pair { j: j as u32, d, r, f });
+        each(j, d, r, (-d) * f);
+    });
+}
+
 /// The fluid stage of one fluid body and the wall bodies that bound it.
 pub struct FluidStage {
     fluid: BodyId,
@@ -155,6 +209,7 @@ pub struct FluidStage {
     /// the particle fell back to the plain gradient).
     correction: Vec<Mat3>,
     correction_fallbacks: u64,
+    pairs: Vec<PairChunk>,
     name: String,
 }
 
@@ -177,6 +232,7 @@ impl FluidStage {
             outflow_count: 0,
             correction: Vec::new(),
             correction_fallbacks: 0,
+            pairs: Vec::new(),
             name,
         }
     }
@@ -337,16 +393,69 @@ impl Stage for FluidStage {
         let wall_rho = &self.wall_rho;
         let wall_vc = &self.wall_vc;
 
-        // 1. continuity with the velocities the positions just drifted with: ρ_{n+1} = ρ_n + Δt Dρ
-        let plain = || -> Vec<f64> {
-            (0..nf)
-                .into_par_iter()
-                .with_min_len(256)
-                .map(|i| {
+        // 1. continuity with the velocities the positions just drifted with: ρ_{n+1} = ρ_n + Δt Dρ. The sweep
+        // also records each fluid particle's neighbour pairs (index, x_j − x_i, r, (dW/dr)/r), which the
+        // momentum pass reads back instead of sweeping the grid again.
+        let correct = self.params.gradient_correction;
+        let dim = w.dim;
+        let mut pairs = std::mem::take(&mut self.pairs);
+        pairs.resize_with(nf.div_ceil(PAIR_CHUNK), PairChunk::default);
+        pairs.truncate(nf.div_ceil(PAIR_CHUNK));
+        let mut rate = vec![0.0; nf];
+        let mut lmat = if correct { vec![Mat3::identity(); nf] } else { Vec::new() };
+        let mut fallback = if correct { vec![false; nf] } else { Vec::new() };
+        if correct {
+            // With the gradient correction, the same sweep accumulates B_i = Σ_j V_j ∇_iW_ij ⊗ (x_j − x_i) and
+            // T_i = Σ_j m_j (v_i − v_j) ⊗ ∇_iW_ij, and Dρ_i = L_i : T_i = Σ_j m_j v_ij·(L_i ∇_iW_ij), L_i = B_i⁻¹.
+            pairs
+                .par_iter_mut()
+                .zip(rate.par_chunks_mut(PAIR_CHUNK))
+                .zip(lmat.par_chunks_mut(PAIR_CHUNK))
+                .zip(fallback.par_chunks_mut(PAIR_CHUNK))
+                .enumerate()
+                .for_each(|(c, (((chunk, rates), ls), fbs))| {
+                    let first = c * PAIR_CHUNK;
+                    chunk.clear();
+                    for k in 0..rates.len() {
+                        let i = first + k;
+                        let (vi, ri) = (fl.velocity[i], data.density[i]);
+                        let mut b = MomentMatrix::new(dim);
+                        let mut t = Mat3::zeros();
+                        let mut diff = 0.0;
+                        record(grid, kernel, h, chunk, i, |j, d, r, gw| {
+                            if j < nf {
+                                let rj = data.density[j];
+                                b.add(fl.mass[j] / rj, &gw, &d);
+                                t += (vi - fl.velocity[j]) * (gw * fl.mass[j]).transpose();
+                                if let Some(dc) = delta {
+                                    let psi = (rj - ri) - eos.rho0 * g.dot(&d) / (c0 * c0);
+                                    diff += dc * psi * d.dot(&gw) / (r * r) * fl.mass[j] / rj;
+                                }
+                            } else {
+                                let k = j - nf;
+                                b.add(wall_volume[k], &gw, &d);
+                                t += (vi - wall_vc[k]) * (gw * (wall_rho[k] * wall_volume[k])).transpose();
+                            }
+                        });
+                        let (l, ok) = match b.inverse(CORRECTION_MAX_CONDITION) {
+                            Ok(l) => (l, true),
+                            Err(_) => (Mat3::identity(), false),
+                        };
+                        rates[k] = l.component_mul(&t).sum() + diff;
+                        ls[k] = l;
+                        fbs[k] = !ok;
+                    }
+                    chunk.seal();
+                });
+        } else {
+            pairs.par_iter_mut().zip(rate.par_chunks_mut(PAIR_CHUNK)).enumerate().for_each(|(c, (chunk, rates))| {
+                let first = c * PAIR_CHUNK;
+                chunk.clear();
+                for k in 0..rates.len() {
+                    let i = first + k;
                     let (vi, ri) = (fl.velocity[i], data.density[i]);
                     let mut drho = 0.0;
-                    grid.for_each_neighbor(i, |j, d, r| {
-                        let gw = kernel.grad_with_r(-d, r, h);
+                    record(grid, kernel, h, chunk, i, |j, d, r, gw| {
                         if j < nf {
                             drho += fl.mass[j] * (vi - fl.velocity[j]).dot(&gw);
                             if let Some(dc) = delta {
@@ -361,56 +470,12 @@ impl Stage for FluidStage {
                             drho += wall_rho[k] * wall_volume[k] * (vi - wall_vc[k]).dot(&gw);
                         }
                     });
-                    drho
-                })
-                .collect()
-        };
-        let correct = self.params.gradient_correction;
-        let dim = w.dim;
-        // With the gradient correction, the same sweep accumulates B_i = Σ_j V_j ∇_iW_ij ⊗ (x_j − x_i) and
-        // T_i = Σ_j m_j (v_i − v_j) ⊗ ∇_iW_ij, and Dρ_i = L_i : T_i = Σ_j m_j v_ij·(L_i ∇_iW_ij), L_i = B_i⁻¹.
-        let corrected = || -> Vec<(f64, Mat3, bool)> {
-            (0..nf)
-                .into_par_iter()
-                .with_min_len(256)
-                .map(|i| {
-                    let (vi, ri) = (fl.velocity[i], data.density[i]);
-                    let mut b = MomentMatrix::new(dim);
-                    let mut t = Mat3::zeros();
-                    let mut diff = 0.0;
-                    grid.for_each_neighbor(i, |j, d, r| {
-                        let gw = kernel.grad_with_r(-d, r, h);
-                        if j < nf {
-                            let rj = data.density[j];
-                            b.add(fl.mass[j] / rj, &gw, &d);
-                            t += (vi - fl.velocity[j]) * (gw * fl.mass[j]).transpose();
-                            if let Some(dc) = delta {
-                                let psi = (rj - ri) - eos.rho0 * g.dot(&d) / (c0 * c0);
-                                diff += dc * psi * d.dot(&gw) / (r * r) * fl.mass[j] / rj;
-                            }
-                        } else {
-                            let k = j - nf;
-                            b.add(wall_volume[k], &gw, &d);
-                            t += (vi - wall_vc[k]) * (gw * (wall_rho[k] * wall_volume[k])).transpose();
-                        }
-                    });
-                    let (l, ok) = match b.inverse(CORRECTION_MAX_CONDITION) {
-                        Ok(l) => (l, true),
-                        Err(_) => (Mat3::identity(), false),
-                    };
-                    (l.component_mul(&t).sum() + diff, l, !ok)
-                })
-                .collect()
-        };
-        let (rate, lmat, fallbacks) = if correct {
-            let c = corrected();
-            let fallbacks = c.iter().filter(|x| x.2).count() as u64;
-            let rate: Vec<f64> = c.iter().map(|x| x.0).collect();
-            let lmat: Vec<Mat3> = c.into_iter().map(|x| x.1).collect();
-            (rate, lmat, fallbacks)
-        } else {
-            (plain(), Vec::new(), 0)
-        };
+                    rates[k] = drho;
+                }
+                chunk.seal();
+            });
+        }
+        let fallbacks = fallback.iter().filter(|&&f| f).count() as u64;
         // with a tension cut-off, a density below the cut-off's is a separated fluid: it is held there
         let rho_min = match self.params.tension {
             Tension::Cutoff { p_min } => eos.density(p_min),
@@ -455,17 +520,18 @@ impl Stage for FluidStage {
         let two_mu = 2.0 * self.params.viscosity;
         let eps = 0.01 * h * h;
 
-        // 3. momentum
-        let out: Vec<(Vec3, f64)> = (0..nf)
-            .into_par_iter()
-            .with_min_len(256)
-            .map(|i| {
+        // 3. momentum, over the pairs recorded by the continuity sweep (the same neighbours in the same order)
+        let mut out: Vec<(Vec3, f64)> = vec![(Vec3::zeros(), 0.0); nf];
+        pairs.par_iter().zip(out.par_chunks_mut(PAIR_CHUNK)).enumerate().for_each(|(c, (chunk, outs))| {
+            for (k, o) in outs.iter_mut().enumerate() {
+                let i = c * PAIR_CHUNK + k;
                 let (vi, ri, pi) = (fl.velocity[i], rho[i], pressure[i]);
                 let pri = pi / (ri * ri);
                 let li = if correct { lmat[i] } else { Mat3::identity() };
                 let (mut acc, mut visc_acc) = (Vec3::zeros(), Vec3::zeros());
-                grid.for_each_neighbor(i, |j, d, r| {
-                    let gw = kernel.grad_with_r(-d, r, h);
+                for pair in &chunk.pairs[chunk.start[k] as usize..chunk.start[k + 1] as usize] {
+                    let (j, d, r) = (pair.j as usize, pair.d, pair.r);
+                    let gw = (-d) * pair.f;
                     let (vj, rj, pj, mj) = if j < nf {
                         (fl.velocity[j], rho[j], pressure[j], fl.mass[j])
                     } else {
@@ -498,10 +564,11 @@ impl Stage for FluidStage {
                         acc += lam;
                         visc_acc += lam;
                     }
-                });
-                (acc, fl.mass[i] * visc_acc.dot(&vi))
-            })
-            .collect();
+                }
+                *o = (acc, fl.mass[i] * visc_acc.dot(&vi));
+            }
+        });
+        self.pairs = pairs;
 
         let power = reduce::sum(out.len(), |i| out[i].1);
         self.dissipated -= power * ctx.dt;
