@@ -29,8 +29,11 @@
 //!   and exactly the work of the corrected continuity equation, so the fluid's energy balance holds.
 //!   The diffusion and viscous terms, and the wall pairs of step 3, keep the plain gradient;
 //!
-//! Every loop writes only its own particle's entry; neighbours come from the scene's grid in a fixed
-//! order, so results do not depend on the thread count.
+//! Every loop writes only its own particle's entry (the one shared write, the continuity sweep marking the
+//! walls that have a fluid neighbour, only ever sets a flag, so its outcome is order-free); neighbours come
+//! from the scene's grid in a fixed order, so results do not depend on the thread count. The continuity
+//! sweep records the fluid particles' neighbour pairs and the momentum pass reads them back; wall particles
+//! without a fluid neighbour skip the extrapolation sweep (its result there is the background state).
 
 use crate::eos::{Eos, Tension};
 use rayon::prelude::*;
@@ -43,6 +46,7 @@ use sph_core::stage::{Access, EnergyShare, SimError, Stage, StepCtx, StepLimit};
 use sph_core::world::{BodyData, BodyId, World};
 use sph_core::{Mat3, Vec3};
 use std::any::Any;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The fluid's own fields.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -210,6 +214,8 @@ pub struct FluidStage {
     correction: Vec<Mat3>,
     correction_fallbacks: u64,
     pairs: Vec<PairChunk>,
+    /// Per wall particle: has it a fluid neighbour this step (set by the continuity sweep).
+    wet: Vec<AtomicBool>,
     name: String,
 }
 
@@ -233,6 +239,7 @@ impl FluidStage {
             correction: Vec::new(),
             correction_fallbacks: 0,
             pairs: Vec::new(),
+            wet: Vec::new(),
             name,
         }
     }
@@ -338,6 +345,7 @@ impl Stage for FluidStage {
             }
         }
         self.wall_vc = vec![Vec3::zeros(); n];
+        self.wet = (0..n).map(|_| AtomicBool::new(false)).collect();
         self.wall_p = vec![0.0; n];
         self.wall_rho = vec![self.params.eos.rho0; n];
         let order = world.grid_bodies.clone();
@@ -402,6 +410,9 @@ impl Stage for FluidStage {
         pairs.resize_with(nf.div_ceil(PAIR_CHUNK), PairChunk::default);
         pairs.truncate(nf.div_ceil(PAIR_CHUNK));
         let mut rate = vec![0.0; nf];
+        // walls with a fluid neighbour (the neighbour relation is symmetric): the others need no sweep
+        let wet = &self.wet;
+        wet.par_iter().for_each(|f| f.store(false, Ordering::Relaxed));
         let mut lmat = if correct { vec![Mat3::identity(); nf] } else { Vec::new() };
         let mut fallback = if correct { vec![false; nf] } else { Vec::new() };
         if correct {
@@ -433,6 +444,7 @@ impl Stage for FluidStage {
                                 }
                             } else {
                                 let k = j - nf;
+                                wet[k].store(true, Ordering::Relaxed);
                                 b.add(wall_volume[k], &gw, &d);
                                 t += (vi - wall_vc[k]) * (gw * (wall_rho[k] * wall_volume[k])).transpose();
                             }
@@ -467,6 +479,7 @@ impl Stage for FluidStage {
                             // walls show the fluid's velocity with its normal part mirrored: impermeable, and
                             // consistent for the tangential divergence near the wall
                             let k = j - nf;
+                            wet[k].store(true, Ordering::Relaxed);
                             drho += wall_rho[k] * wall_volume[k] * (vi - wall_vc[k]).dot(&gw);
                         }
                     });
@@ -494,6 +507,9 @@ impl Stage for FluidStage {
             .into_par_iter()
             .with_min_len(256)
             .map(|k| {
+                if !wet[k].load(Ordering::Relaxed) {
+                    return (eos.background, eos.rho0, Vec3::zeros(), false, Vec3::zeros());
+                }
                 let (mut wsum, mut psum, mut hyd, mut vsum) = (0.0, 0.0, 0.0, Vec3::zeros());
                 grid.for_each_neighbor(nf + k, |j, d, r| {
                     if j < nf {
