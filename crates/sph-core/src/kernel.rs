@@ -161,6 +161,83 @@ impl Kernel {
     }
 }
 
+/// A kernel at a fixed smoothing length, with its constants worked out once: the same values as
+/// [`Kernel::w`] and [`Kernel::grad_factor`] up to round-off, with no division in W and at most one in
+/// (dW/dr)/r, for inner loops that evaluate it at every neighbour pair.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ScaledKernel {
+    kind: KernelKind,
+    h: f64,
+    inv_h: f64,
+    /// σ
+    s: f64,
+    /// σ/h²
+    s_g: f64,
+}
+
+impl Kernel {
+    /// This kernel at smoothing length `h`.
+    pub fn at(&self, h: f64) -> ScaledKernel {
+        let s = self.sigma(h);
+        ScaledKernel { kind: self.kind, h, inv_h: 1.0 / h, s, s_g: s / (h * h) }
+    }
+}
+
+impl ScaledKernel {
+    pub fn h(&self) -> f64 {
+        self.h
+    }
+
+    /// W at distance `r`.
+    #[inline]
+    pub fn w(&self, r: f64) -> f64 {
+        let q = r * self.inv_h;
+        if q >= 2.0 {
+            return 0.0;
+        }
+        match self.kind {
+            KernelKind::CubicSpline => {
+                if q < 1.0 {
+                    self.s * (1.0 - q * q * (1.5 - 0.75 * q))
+                } else {
+                    let t = 2.0 - q;
+                    self.s * 0.25 * t * t * t
+                }
+            }
+            KernelKind::WendlandC2 => {
+                let t = 1.0 - 0.5 * q;
+                let t2 = t * t;
+                self.s * t2 * t2 * (2.0 * q + 1.0)
+            }
+        }
+    }
+
+    /// (dW/dr)/r at distance `r`, 0 at r ≈ 0 and outside the support: ∇_i W(x_i − x_j) = (x_i − x_j) × this.
+    #[inline]
+    pub fn grad_factor(&self, r: f64) -> f64 {
+        let q = r * self.inv_h;
+        if q >= 2.0 || q <= 1e-14 {
+            return 0.0;
+        }
+        match self.kind {
+            // dW/dr = σ/h (−3q + 9/4 q²) for q < 1, −σ/h · 3/4 (2 − q)² beyond; r = q h
+            KernelKind::CubicSpline => {
+                if q < 1.0 {
+                    self.s_g * (2.25 * q - 3.0)
+                } else {
+                    let t = 2.0 - q;
+                    -self.s_g * 0.75 * t * t / q
+                }
+            }
+            // dW/dr = −5 σ/h q (1 − q/2)³
+            KernelKind::WendlandC2 => {
+                let t = 1.0 - 0.5 * q;
+                -self.s_g * 5.0 * t * t * t
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -222,6 +299,24 @@ mod tests {
                 let fd = (k.w(r + e, h) - k.w(r - e, h)) / (2.0 * e);
                 let an = k.dw_dr(r, h);
                 assert!((fd - an).abs() < 1e-5 * k.w(0.0, h) / h, "{kind:?} r={r}: {fd} vs {an}");
+            }
+        }
+    }
+
+    #[test]
+    fn scaled_kernel_agrees_with_the_kernel() {
+        for kind in [KernelKind::CubicSpline, KernelKind::WendlandC2] {
+            for dim in [2, 3] {
+                let k = Kernel::new(kind, dim);
+                let h = 0.0371;
+                let sk = k.at(h);
+                for i in 0..=420 {
+                    let r = 2.1 * h * i as f64 / 420.0;
+                    let (w, f) = (k.w(r, h), k.grad_factor(r, h));
+                    assert!((sk.w(r) - w).abs() <= 1e-13 * k.w(0.0, h), "{kind:?} {dim}-D W at r = {r}");
+                    let scale = k.dw_dr(h, h).abs() / h;
+                    assert!((sk.grad_factor(r) - f).abs() <= 1e-12 * scale, "{kind:?} {dim}-D dW/dr/r at r = {r}");
+                }
             }
         }
     }

@@ -39,7 +39,7 @@ use crate::eos::{Eos, Tension};
 use rayon::prelude::*;
 use sph_core::correction::MomentMatrix;
 use sph_core::grid::{Aabb, NeighborGrid};
-use sph_core::kernel::Kernel;
+use sph_core::kernel::{Kernel, ScaledKernel};
 use sph_core::particles::FieldRef;
 use sph_core::reduce;
 use sph_core::stage::{Access, EnergyShare, SimError, Stage, StepCtx, StepLimit};
@@ -174,21 +174,20 @@ impl PairChunk {
 }
 
 /// Sweeps particle `i`'s neighbours, appends them to `chunk` as the next particle's pairs, and calls
-/// `each(j, x_j − x_i, r, ∇_iW_ij)` for each.
+/// `each(j, x_j − x_i, (dW/dr)/r, ∇_iW_ij)` for each.
 #[inline]
 fn record(
     grid: &NeighborGrid,
-    kernel: Kernel,
-    h: f64,
+    kernel: &ScaledKernel,
     chunk: &mut PairChunk,
     i: usize,
     mut each: impl FnMut(usize, Vec3, f64, Vec3),
 ) {
     chunk.start.push(chunk.pairs.len() as u32);
     grid.for_each_neighbor(i, |j, d, r| {
-        let f = kernel.grad_factor(r, h);
+        let f = kernel.grad_factor(r);
         chunk.pairs.push(Pair { j: j as u32, d, r, f });
-        each(j, d, r, (-d) * f);
+        each(j, d, f, (-d) * f);
     });
 }
 
@@ -394,7 +393,8 @@ impl Stage for FluidStage {
         let fl = &w.bodies[self.fluid].particles;
         let data = self.data(w);
         let eos = self.params.eos;
-        let (h, kernel, g) = (self.h, self.kernel, self.params.gravity);
+        let (h, g) = (self.h, self.params.gravity);
+        let kh = self.kernel.at(h);
         let c0 = eos.c0;
         let delta = self.params.delta.map(|d| 2.0 * d * h * c0);
         let wall_volume = &self.wall_volume;
@@ -410,6 +410,8 @@ impl Stage for FluidStage {
         pairs.resize_with(nf.div_ceil(PAIR_CHUNK), PairChunk::default);
         pairs.truncate(nf.div_ceil(PAIR_CHUNK));
         let mut rate = vec![0.0; nf];
+        let vol: Vec<f64> = fl.mass.par_iter().zip(data.density.par_iter()).map(|(m, r)| m / r).collect();
+        let kg = eos.rho0 / (c0 * c0);
         // walls with a fluid neighbour (the neighbour relation is symmetric): the others need no sweep
         let wet = &self.wet;
         wet.par_iter().for_each(|f| f.store(false, Ordering::Relaxed));
@@ -433,14 +435,13 @@ impl Stage for FluidStage {
                         let mut b = MomentMatrix::new(dim);
                         let mut t = Mat3::zeros();
                         let mut diff = 0.0;
-                        record(grid, kernel, h, chunk, i, |j, d, r, gw| {
+                        record(grid, &kh, chunk, i, |j, d, f, gw| {
                             if j < nf {
-                                let rj = data.density[j];
-                                b.add(fl.mass[j] / rj, &gw, &d);
+                                b.add(vol[j], &gw, &d);
                                 t += (vi - fl.velocity[j]) * (gw * fl.mass[j]).transpose();
                                 if let Some(dc) = delta {
-                                    let psi = (rj - ri) - eos.rho0 * g.dot(&d) / (c0 * c0);
-                                    diff += dc * psi * d.dot(&gw) / (r * r) * fl.mass[j] / rj;
+                                    let psi = (data.density[j] - ri) - kg * g.dot(&d);
+                                    diff -= dc * psi * f * vol[j];
                                 }
                             } else {
                                 let k = j - nf;
@@ -467,13 +468,13 @@ impl Stage for FluidStage {
                     let i = first + k;
                     let (vi, ri) = (fl.velocity[i], data.density[i]);
                     let mut drho = 0.0;
-                    record(grid, kernel, h, chunk, i, |j, d, r, gw| {
+                    record(grid, &kh, chunk, i, |j, d, f, gw| {
                         if j < nf {
                             drho += fl.mass[j] * (vi - fl.velocity[j]).dot(&gw);
                             if let Some(dc) = delta {
-                                let rj = data.density[j];
-                                let psi = (rj - ri) - eos.rho0 * g.dot(&d) / (c0 * c0);
-                                drho += dc * psi * d.dot(&gw) / (r * r) * fl.mass[j] / rj;
+                                // (x_j − x_i)·∇_iW_ij / r² = −(dW/dr)/r
+                                let psi = (data.density[j] - ri) - kg * g.dot(&d);
+                                drho -= dc * psi * f * vol[j];
                             }
                         } else {
                             // walls show the fluid's velocity with its normal part mirrored: impermeable, and
@@ -513,7 +514,7 @@ impl Stage for FluidStage {
                 let (mut wsum, mut psum, mut hyd, mut vsum) = (0.0, 0.0, 0.0, Vec3::zeros());
                 grid.for_each_neighbor(nf + k, |j, d, r| {
                     if j < nf {
-                        let wk = kernel.w(r, h);
+                        let wk = kh.w(r);
                         wsum += wk;
                         psum += pressure[j] * wk;
                         hyd += rho[j] * g.dot(&(-d)) * wk;
@@ -537,23 +538,26 @@ impl Stage for FluidStage {
         let eps = 0.01 * h * h;
 
         // 3. momentum, over the pairs recorded by the continuity sweep (the same neighbours in the same order)
+        let pr: Vec<f64> = pressure.par_iter().zip(rho.par_iter()).map(|(p, r)| p / (r * r)).collect();
+        let wall_pm: Vec<(f64, f64)> =
+            wall_state.par_iter().zip(wall_volume.par_iter()).map(|(s, v)| (s.0 / (s.1 * s.1), s.1 * v)).collect();
         let mut out: Vec<(Vec3, f64)> = vec![(Vec3::zeros(), 0.0); nf];
         pairs.par_iter().zip(out.par_chunks_mut(PAIR_CHUNK)).enumerate().for_each(|(c, (chunk, outs))| {
             for (k, o) in outs.iter_mut().enumerate() {
                 let i = c * PAIR_CHUNK + k;
-                let (vi, ri, pi) = (fl.velocity[i], rho[i], pressure[i]);
-                let pri = pi / (ri * ri);
+                let (vi, ri, pri) = (fl.velocity[i], rho[i], pr[i]);
                 let li = if correct { lmat[i] } else { Mat3::identity() };
                 let (mut acc, mut visc_acc) = (Vec3::zeros(), Vec3::zeros());
                 for pair in &chunk.pairs[chunk.start[k] as usize..chunk.start[k + 1] as usize] {
                     let (j, d, r) = (pair.j as usize, pair.d, pair.r);
                     let gw = (-d) * pair.f;
-                    let (vj, rj, pj, mj) = if j < nf {
-                        (fl.velocity[j], rho[j], pressure[j], fl.mass[j])
+                    let (vj, rj, prj, mj) = if j < nf {
+                        (fl.velocity[j], rho[j], pr[j], fl.mass[j])
                     } else {
                         let k = j - nf;
-                        let (pw, rw, vw, _, _) = wall_state[k];
-                        (vw, rw, pw, rw * wall_volume[k])
+                        let (_, rw, vw, _, _) = wall_state[k];
+                        let (prw, mw) = wall_pm[k];
+                        (vw, rw, prw, mw)
                     };
                     let vr = -(vi - vj).dot(&d);
                     // free-slip walls exert no viscous force (Adami et al. 2012)
@@ -569,9 +573,9 @@ impl Stage for FluidStage {
                         // gradient: a near-wall particle's L_i in an impact must not turn the wall's push
                         let lgi = li * gw;
                         let lgj = lmat[j] * gw;
-                        acc -= lgi * (mj * pri) + lgj * (mj * pj / (rj * rj)) + gw * (mj * pi_ij);
+                        acc -= lgi * (mj * pri) + lgj * (mj * prj) + gw * (mj * pi_ij);
                     } else {
-                        acc -= gw * (mj * (pri + pj / (rj * rj) + pi_ij));
+                        acc -= gw * (mj * (pri + prj + pi_ij));
                     }
                     visc_acc -= gw * (mj * pi_ij);
                     if two_mu > 0.0 && (j < nf || no_slip) {
