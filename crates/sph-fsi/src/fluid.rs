@@ -162,6 +162,17 @@ struct PairChunk {
     pairs: Vec<Pair>,
 }
 
+/// One neighbour's state as a sweep reads it, fluid and wall particles alike (one cache line instead of
+/// several arrays, and no branch on the particle's body): velocity, mass, density, and a sweep-specific
+/// scalar (the volume for continuity, p/ρ² for momentum).
+#[derive(Clone, Copy, Debug, Default)]
+struct Gather {
+    v: Vec3,
+    m: f64,
+    rho: f64,
+    x: f64,
+}
+
 impl PairChunk {
     fn clear(&mut self) {
         self.start.clear();
@@ -213,6 +224,9 @@ pub struct FluidStage {
     correction: Vec<Mat3>,
     correction_fallbacks: u64,
     pairs: Vec<PairChunk>,
+    /// Neighbour state packed for the continuity and momentum sweeps (buffers kept between steps).
+    gather_c: Vec<Gather>,
+    gather_m: Vec<Gather>,
     /// Per wall particle: has it a fluid neighbour this step (set by the continuity sweep).
     wet: Vec<AtomicBool>,
     name: String,
@@ -238,6 +252,8 @@ impl FluidStage {
             correction: Vec::new(),
             correction_fallbacks: 0,
             pairs: Vec::new(),
+            gather_c: Vec::new(),
+            gather_m: Vec::new(),
             wet: Vec::new(),
             name,
         }
@@ -410,8 +426,23 @@ impl Stage for FluidStage {
         pairs.resize_with(nf.div_ceil(PAIR_CHUNK), PairChunk::default);
         pairs.truncate(nf.div_ceil(PAIR_CHUNK));
         let mut rate = vec![0.0; nf];
-        let vol: Vec<f64> = fl.mass.par_iter().zip(data.density.par_iter()).map(|(m, r)| m / r).collect();
         let kg = eos.rho0 / (c0 * c0);
+        // what the continuity sweep reads of a neighbour, packed by grid index (fluid, then walls): the
+        // velocity it shows, its mass, density and volume
+        let mut cs = std::mem::take(&mut self.gather_c);
+        cs.resize(nf + wall_volume.len(), Gather::default());
+        {
+            let (csf, csw) = cs.split_at_mut(nf);
+            csf.par_iter_mut().enumerate().with_min_len(1024).for_each(|(j, s)| {
+                let (m, r) = (fl.mass[j], data.density[j]);
+                *s = Gather { v: fl.velocity[j], m, rho: r, x: m / r };
+            });
+            csw.par_iter_mut().enumerate().with_min_len(1024).for_each(|(k, s)| {
+                let (r, v) = (wall_rho[k], wall_volume[k]);
+                *s = Gather { v: wall_vc[k], m: r * v, rho: r, x: v };
+            });
+        }
+        let cs = cs;
         // walls with a fluid neighbour (the neighbour relation is symmetric): the others need no sweep
         let wet = &self.wet;
         wet.par_iter().for_each(|f| f.store(false, Ordering::Relaxed));
@@ -436,18 +467,16 @@ impl Stage for FluidStage {
                         let mut t = Mat3::zeros();
                         let mut diff = 0.0;
                         record(grid, &kh, chunk, i, |j, d, f, gw| {
+                            let sj = &cs[j];
+                            b.add(sj.x, &gw, &d);
+                            t += (vi - sj.v) * (gw * sj.m).transpose();
                             if j < nf {
-                                b.add(vol[j], &gw, &d);
-                                t += (vi - fl.velocity[j]) * (gw * fl.mass[j]).transpose();
                                 if let Some(dc) = delta {
-                                    let psi = (data.density[j] - ri) - kg * g.dot(&d);
-                                    diff -= dc * psi * f * vol[j];
+                                    let psi = (sj.rho - ri) - kg * g.dot(&d);
+                                    diff -= dc * psi * f * sj.x;
                                 }
                             } else {
-                                let k = j - nf;
-                                wet[k].store(true, Ordering::Relaxed);
-                                b.add(wall_volume[k], &gw, &d);
-                                t += (vi - wall_vc[k]) * (gw * (wall_rho[k] * wall_volume[k])).transpose();
+                                wet[j - nf].store(true, Ordering::Relaxed);
                             }
                         });
                         let (l, ok) = match b.inverse(CORRECTION_MAX_CONDITION) {
@@ -469,19 +498,18 @@ impl Stage for FluidStage {
                     let (vi, ri) = (fl.velocity[i], data.density[i]);
                     let mut drho = 0.0;
                     record(grid, &kh, chunk, i, |j, d, f, gw| {
+                        // walls show the fluid's velocity with its normal part mirrored: impermeable, and
+                        // consistent for the tangential divergence near the wall
+                        let sj = &cs[j];
+                        drho += sj.m * (vi - sj.v).dot(&gw);
                         if j < nf {
-                            drho += fl.mass[j] * (vi - fl.velocity[j]).dot(&gw);
                             if let Some(dc) = delta {
                                 // (x_j − x_i)·∇_iW_ij / r² = −(dW/dr)/r
-                                let psi = (data.density[j] - ri) - kg * g.dot(&d);
-                                drho -= dc * psi * f * vol[j];
+                                let psi = (sj.rho - ri) - kg * g.dot(&d);
+                                drho -= dc * psi * f * sj.x;
                             }
                         } else {
-                            // walls show the fluid's velocity with its normal part mirrored: impermeable, and
-                            // consistent for the tangential divergence near the wall
-                            let k = j - nf;
-                            wet[k].store(true, Ordering::Relaxed);
-                            drho += wall_rho[k] * wall_volume[k] * (vi - wall_vc[k]).dot(&gw);
+                            wet[j - nf].store(true, Ordering::Relaxed);
                         }
                     });
                     rates[k] = drho;
@@ -538,27 +566,33 @@ impl Stage for FluidStage {
         let eps = 0.01 * h * h;
 
         // 3. momentum, over the pairs recorded by the continuity sweep (the same neighbours in the same order)
-        let pr: Vec<f64> = pressure.par_iter().zip(rho.par_iter()).map(|(p, r)| p / (r * r)).collect();
-        let wall_pm: Vec<(f64, f64)> =
-            wall_state.par_iter().zip(wall_volume.par_iter()).map(|(s, v)| (s.0 / (s.1 * s.1), s.1 * v)).collect();
+        // what the momentum pass reads of a neighbour, packed by grid index: velocity, mass, density, p/ρ²
+        let mut ms = std::mem::take(&mut self.gather_m);
+        ms.resize(nf + wall_volume.len(), Gather::default());
+        {
+            let (msf, msw) = ms.split_at_mut(nf);
+            msf.par_iter_mut().enumerate().with_min_len(1024).for_each(|(j, s)| {
+                let r = rho[j];
+                *s = Gather { v: fl.velocity[j], m: fl.mass[j], rho: r, x: pressure[j] / (r * r) };
+            });
+            msw.par_iter_mut().enumerate().with_min_len(1024).for_each(|(k, s)| {
+                let (p, r, v, _, _) = wall_state[k];
+                *s = Gather { v, m: r * wall_volume[k], rho: r, x: p / (r * r) };
+            });
+        }
+        let ms = ms;
         let mut out: Vec<(Vec3, f64)> = vec![(Vec3::zeros(), 0.0); nf];
         pairs.par_iter().zip(out.par_chunks_mut(PAIR_CHUNK)).enumerate().for_each(|(c, (chunk, outs))| {
             for (k, o) in outs.iter_mut().enumerate() {
                 let i = c * PAIR_CHUNK + k;
-                let (vi, ri, pri) = (fl.velocity[i], rho[i], pr[i]);
+                let (vi, ri, pri) = (fl.velocity[i], rho[i], ms[i].x);
                 let li = if correct { lmat[i] } else { Mat3::identity() };
                 let (mut acc, mut visc_acc) = (Vec3::zeros(), Vec3::zeros());
                 for pair in &chunk.pairs[chunk.start[k] as usize..chunk.start[k + 1] as usize] {
                     let (j, d, r) = (pair.j as usize, pair.d, pair.r);
                     let gw = (-d) * pair.f;
-                    let (vj, rj, prj, mj) = if j < nf {
-                        (fl.velocity[j], rho[j], pr[j], fl.mass[j])
-                    } else {
-                        let k = j - nf;
-                        let (_, rw, vw, _, _) = wall_state[k];
-                        let (prw, mw) = wall_pm[k];
-                        (vw, rw, prw, mw)
-                    };
+                    let sj = &ms[j];
+                    let (vj, rj, prj, mj) = (sj.v, sj.rho, sj.x, sj.m);
                     let vr = -(vi - vj).dot(&d);
                     // free-slip walls exert no viscous force (Adami et al. 2012)
                     let pi_ij = if vr < 0.0 && (j < nf || no_slip) {
@@ -589,6 +623,8 @@ impl Stage for FluidStage {
             }
         });
         self.pairs = pairs;
+        self.gather_c = cs;
+        self.gather_m = ms;
 
         let power = reduce::sum(out.len(), |i| out[i].1);
         self.dissipated -= power * ctx.dt;
