@@ -108,6 +108,10 @@ impl ParticleSet {
         // causes first: a bad acceleration makes a bad velocity, which makes a bad position
         let fields: [(&'static str, &[Vec3]); 3] =
             [("acceleration", &self.acceleration), ("velocity", &self.velocity), ("position", &self.position)];
+        // the common case, everything finite, in blocks (`position_first` pays an atomic load per element)
+        if fields.iter().all(|(_, f)| f.par_chunks(4096).all(|c| c.iter().all(|v| !bad(v)))) {
+            return None;
+        }
         fields
             .iter()
             .filter_map(|(name, f)| f.par_iter().position_first(bad).map(|i| (i, *name)))

@@ -645,7 +645,9 @@ impl Stage for FluidStage {
             first += n;
         }
         let name = world.bodies[self.fluid].name.clone();
-        if let Some(i) = rho.par_iter().position_first(|r| !(r.is_finite() && *r > 0.0)) {
+        let bad = |r: &f64| !(r.is_finite() && *r > 0.0);
+        let all_good = rho.par_chunks(4096).all(|c| !c.iter().any(bad));
+        if let Some(i) = (!all_good).then(|| rho.par_iter().position_first(bad)).flatten() {
             return Err(SimError::NonFinite { time: ctx.time, body: name, particle: i, field: "density".into() });
         }
         let body = &mut world.bodies[self.fluid];
