@@ -493,7 +493,7 @@ impl Stage for FluidStage {
             pairs.par_iter_mut().zip(rate.par_chunks_mut(PAIR_CHUNK)).enumerate().for_each(|(c, (chunk, rates))| {
                 let first = c * PAIR_CHUNK;
                 chunk.clear();
-                for k in 0..rates.len() {
+                for (k, rate) in rates.iter_mut().enumerate() {
                     let i = first + k;
                     let (vi, ri) = (fl.velocity[i], data.density[i]);
                     let mut drho = 0.0;
@@ -512,7 +512,7 @@ impl Stage for FluidStage {
                             wet[j - nf].store(true, Ordering::Relaxed);
                         }
                     });
-                    rates[k] = drho;
+                    *rate = drho;
                 }
                 chunk.seal();
             });
@@ -761,7 +761,7 @@ mod tests {
         assert_eq!(l.len(), nf);
         assert_eq!(stage.correction_fallbacks(), 0, "every particle of the block has a well-posed neighbourhood");
         let (mut worst_plain, mut worst_corrected) = (0.0f64, 0.0f64);
-        for i in 0..nf {
+        for (i, li) in l.iter().enumerate() {
             let xi = grid.position(i);
             let mut raw = Vec3::zeros();
             grid.for_each_neighbor(i, |j, d, r| {
@@ -769,7 +769,7 @@ mod tests {
                 raw += stage.kernel.grad_with_r(-d, r, h) * (v * (f(&(xi + d)) - f(&xi)));
             });
             worst_plain = worst_plain.max((raw - a).norm() / a.norm());
-            worst_corrected = worst_corrected.max((l[i] * raw - a).norm() / a.norm());
+            worst_corrected = worst_corrected.max((li * raw - a).norm() / a.norm());
         }
         assert!(worst_corrected < 1e-10, "corrected gradient off by {worst_corrected:.2e} (relative)");
         assert!(
