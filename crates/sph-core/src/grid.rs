@@ -380,6 +380,46 @@ impl NeighborGrid {
         });
     }
 
+    /// [`NeighborGrid::for_each_neighbor`] restricted to neighbours with a global index below `limit` (the
+    /// bodies before a given one), visited in the same order. Within a cell particles are in index order, so
+    /// each cell's scan stops at the first index ≥ `limit` without testing the rest.
+    #[inline]
+    pub fn for_each_neighbor_below(&self, i: usize, limit: usize, mut f: impl FnMut(usize, Vec3, f64)) {
+        if self.sorted.is_empty() {
+            return;
+        }
+        let x = self.position(i);
+        let r2 = self.config.radius * self.config.radius;
+        let mut axes = [[0usize; 3]; 3];
+        let mut lens = [0usize; 3];
+        for a in 0..3 {
+            let (list, len) = self.axis_candidates(&x, a);
+            axes[a] = list;
+            lens[a] = len;
+        }
+        let (nx, ny) = (self.dims[0], self.dims[1]);
+        let limit = limit.min(u32::MAX as usize) as u32;
+        for &cz in &axes[2][..lens[2]] {
+            for &cy in &axes[1][..lens[1]] {
+                let row = (cz * ny + cy) * nx;
+                for &cx in &axes[0][..lens[0]] {
+                    let (lo, hi) = (self.cell_start[row + cx] as usize, self.cell_start[row + cx + 1] as usize);
+                    for k in lo..hi {
+                        let j = self.sorted[k];
+                        if j >= limit {
+                            break;
+                        }
+                        let d = self.displacement(&x, &self.sorted_pos[k]);
+                        let d2 = d.norm_squared();
+                        if d2 < r2 && j as usize != i {
+                            f(j as usize, d, d2.sqrt());
+                        }
+                    }
+                }
+            }
+        }
+    }
+
     /// Calls `f(j, x_j − x, |x_j − x|)` for every particle within `radius` (≤ the grid's) of point `x`.
     pub fn for_each_near_point(&self, x: &Vec3, radius: f64, f: impl FnMut(usize, Vec3, f64)) {
         debug_assert!(radius <= self.config.radius * (1.0 + 1e-12));
@@ -658,6 +698,31 @@ mod tests {
             let mut g = NeighborGrid::new(cfg).unwrap();
             g.update_single(&pts);
             assert_eq!(from_grid(&g), brute(&pts, &g));
+        }
+    }
+
+    #[test]
+    fn neighbours_below_a_limit_are_the_same_in_the_same_order() {
+        for (dim, periodic) in [(2, [false; 3]), (3, [false; 3]), (3, [true, false, true])] {
+            // two bodies, the second interleaved with the first in space
+            let a = uniform(900, dim, 21, 1.0);
+            let b = uniform(700, dim, 22, 1.0);
+            let dom = Aabb::new(Vec3::zeros(), Vec3::repeat(1.0));
+            let cfg = GridConfig { radius: 0.09, dim, domain: periodic[0].then_some(dom), periodic };
+            let mut g = NeighborGrid::new(cfg).unwrap();
+            g.update(&[&a, &b]);
+            for limit in [0, 900, 1200, 1600] {
+                for i in (0..1600).step_by(7) {
+                    let (mut all, mut below) = (Vec::new(), Vec::new());
+                    g.for_each_neighbor(i, |j, d, r| {
+                        if j < limit {
+                            all.push((j, d, r))
+                        }
+                    });
+                    g.for_each_neighbor_below(i, limit, |j, d, r| below.push((j, d, r)));
+                    assert_eq!(all, below, "{dim}-D, periodic {periodic:?}, particle {i}, limit {limit}");
+                }
+            }
         }
     }
 

@@ -540,14 +540,12 @@ impl Stage for FluidStage {
                     return (eos.background, eos.rho0, Vec3::zeros(), false, Vec3::zeros());
                 }
                 let (mut wsum, mut psum, mut hyd, mut vsum) = (0.0, 0.0, 0.0, Vec3::zeros());
-                grid.for_each_neighbor(nf + k, |j, d, r| {
-                    if j < nf {
-                        let wk = kh.w(r);
-                        wsum += wk;
-                        psum += pressure[j] * wk;
-                        hyd += rho[j] * g.dot(&(-d)) * wk;
-                        vsum += fl.velocity[j] * wk;
-                    }
+                grid.for_each_neighbor_below(nf + k, nf, |j, d, r| {
+                    let wk = kh.w(r);
+                    wsum += wk;
+                    psum += pressure[j] * wk;
+                    hyd += rho[j] * g.dot(&(-d)) * wk;
+                    vsum += fl.velocity[j] * wk;
                 });
                 if wsum <= 0.0 {
                     return (eos.background, eos.rho0, Vec3::zeros(), false, Vec3::zeros());
