@@ -20,20 +20,33 @@
 //!      particles, and with no-slip walls through their ghost velocity −ṽ). Both dissipate what they remove
 //!      from the kinetic energy (the `dissipated` share); the laminar term limits the step to
 //!      Δt ≤ 0.125 h² ρ_min/μ;
+//! - with `gradient_correction`, the continuity sweep also accumulates the moment matrix
+//!   B_i = Σ_j V_j ∇_iW_ij ⊗ (x_j − x_i) over fluid and wall neighbours (V_j = m_j/ρ_j, walls their volume)
+//!   and L_i = B_i⁻¹ (the identity, counted as a fallback, where the condition estimate of B_i exceeds
+//!   [`CORRECTION_MAX_CONDITION`]). The velocity divergence of step 1 uses L_i∇_iW_ij (fluid and wall
+//!   pairs) and the pressure term of step 3 between fluid particles becomes
+//!   −Σ_j m_j (p_i/ρ_i² L_i + p_j/ρ_j² L_j)∇_iW_ij: antisymmetric in i, j, so momentum is conserved pairwise,
+//!   and exactly the work of the corrected continuity equation, so the fluid's energy balance holds.
+//!   The diffusion and viscous terms, and the wall pairs of step 3, keep the plain gradient;
 //!
-//! Every loop writes only its own particle's entry; neighbours come from the scene's grid in a fixed
-//! order, so results do not depend on the thread count.
+//! Every loop writes only its own particle's entry (the one shared write, the continuity sweep marking the
+//! walls that have a fluid neighbour, only ever sets a flag, so its outcome is order-free); neighbours come
+//! from the scene's grid in a fixed order, so results do not depend on the thread count. The continuity
+//! sweep records the fluid particles' neighbour pairs and the momentum pass reads them back; wall particles
+//! without a fluid neighbour skip the extrapolation sweep (its result there is the background state).
 
 use crate::eos::{Eos, Tension};
 use rayon::prelude::*;
-use sph_core::grid::Aabb;
-use sph_core::kernel::Kernel;
+use sph_core::correction::MomentMatrix;
+use sph_core::grid::{Aabb, NeighborGrid};
+use sph_core::kernel::{Kernel, ScaledKernel};
 use sph_core::particles::FieldRef;
 use sph_core::reduce;
 use sph_core::stage::{Access, EnergyShare, SimError, Stage, StepCtx, StepLimit};
 use sph_core::world::{BodyData, BodyId, World};
-use sph_core::Vec3;
+use sph_core::{Mat3, Vec3};
 use std::any::Any;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The fluid's own fields.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -114,6 +127,79 @@ pub struct FluidParams {
     pub gravity: Vec3,
     /// Open domain: particles leaving this box are removed.
     pub domain: Option<Aabb>,
+    /// First-order kernel gradient correction (see [`CORRECTION_MAX_CONDITION`]) in the continuity equation
+    /// and the momentum pressure term.
+    pub gradient_correction: bool,
+}
+
+/// With the gradient correction on, a particle whose moment matrix B_i has a condition estimate
+/// (‖B‖₁‖B⁻¹‖₁) above this keeps the plain kernel gradient. A particle inside a full, regular neighbourhood
+/// has a condition near 1 and one at a flat free surface or a wall about 3–6; a fragment of a splash with a
+/// handful of neighbours in a line lies far beyond.
+pub const CORRECTION_MAX_CONDITION: f64 = 50.0;
+
+/// Fluid particles per chunk of the recorded neighbour pairs (fixed: results do not depend on it or on the
+/// thread count, only the parallel granularity does).
+const PAIR_CHUNK: usize = 128;
+
+/// One neighbour pair as the continuity sweep saw it.
+#[derive(Clone, Copy, Debug)]
+struct Pair {
+    /// Global (grid) index of the neighbour.
+    j: u32,
+    /// x_j − x_i and its length.
+    d: Vec3,
+    r: f64,
+    /// (dW/dr)/r: ∇_iW_ij = −d f.
+    f: f64,
+}
+
+/// The pairs of PAIR_CHUNK consecutive fluid particles: particle k's are pairs[start[k]..start[k + 1]].
+/// The buffers are kept from step to step, so a step allocates nothing here once they have grown.
+#[derive(Clone, Debug, Default)]
+struct PairChunk {
+    start: Vec<u32>,
+    pairs: Vec<Pair>,
+}
+
+/// One neighbour's state as a sweep reads it, fluid and wall particles alike (one cache line instead of
+/// several arrays, and no branch on the particle's body): velocity, mass, density, and a sweep-specific
+/// scalar (the volume for continuity, p/ρ² for momentum).
+#[derive(Clone, Copy, Debug, Default)]
+struct Gather {
+    v: Vec3,
+    m: f64,
+    rho: f64,
+    x: f64,
+}
+
+impl PairChunk {
+    fn clear(&mut self) {
+        self.start.clear();
+        self.pairs.clear();
+    }
+    /// Closes the last particle's range.
+    fn seal(&mut self) {
+        self.start.push(self.pairs.len() as u32);
+    }
+}
+
+/// Sweeps particle `i`'s neighbours, appends them to `chunk` as the next particle's pairs, and calls
+/// `each(j, x_j − x_i, (dW/dr)/r, ∇_iW_ij)` for each.
+#[inline]
+fn record(
+    grid: &NeighborGrid,
+    kernel: &ScaledKernel,
+    chunk: &mut PairChunk,
+    i: usize,
+    mut each: impl FnMut(usize, Vec3, f64, Vec3),
+) {
+    chunk.start.push(chunk.pairs.len() as u32);
+    grid.for_each_neighbor(i, |j, d, r| {
+        let f = kernel.grad_factor(r);
+        chunk.pairs.push(Pair { j: j as u32, d, r, f });
+        each(j, d, f, (-d) * f);
+    });
 }
 
 /// The fluid stage of one fluid body and the wall bodies that bound it.
@@ -133,6 +219,16 @@ pub struct FluidStage {
     tension_clamps: u64,
     outflow_mass: f64,
     outflow_count: u64,
+    /// The correction matrices L_i of the last force evaluation (gradient correction only; identity where
+    /// the particle fell back to the plain gradient).
+    correction: Vec<Mat3>,
+    correction_fallbacks: u64,
+    pairs: Vec<PairChunk>,
+    /// Neighbour state packed for the continuity and momentum sweeps (buffers kept between steps).
+    gather_c: Vec<Gather>,
+    gather_m: Vec<Gather>,
+    /// Per wall particle: has it a fluid neighbour this step (set by the continuity sweep).
+    wet: Vec<AtomicBool>,
     name: String,
 }
 
@@ -153,6 +249,12 @@ impl FluidStage {
             tension_clamps: 0,
             outflow_mass: 0.0,
             outflow_count: 0,
+            correction: Vec::new(),
+            correction_fallbacks: 0,
+            pairs: Vec::new(),
+            gather_c: Vec::new(),
+            gather_m: Vec::new(),
+            wet: Vec::new(),
             name,
         }
     }
@@ -167,6 +269,16 @@ impl FluidStage {
     /// How many times a pressure was clamped by the tension cut-off.
     pub fn tension_clamps(&self) -> u64 {
         self.tension_clamps
+    }
+    /// With the gradient correction: the matrices L_i of the last force evaluation, one per fluid particle
+    /// (the identity where the particle kept the plain gradient); empty without it.
+    pub fn correction_matrices(&self) -> &[Mat3] {
+        &self.correction
+    }
+    /// With the gradient correction: how many times, summed over steps and particles, a particle kept the
+    /// plain gradient because its moment matrix was ill-conditioned.
+    pub fn correction_fallbacks(&self) -> u64 {
+        self.correction_fallbacks
     }
 
     fn data<'w>(&self, world: &'w World) -> &'w FluidData {
@@ -248,6 +360,7 @@ impl Stage for FluidStage {
             }
         }
         self.wall_vc = vec![Vec3::zeros(); n];
+        self.wet = (0..n).map(|_| AtomicBool::new(false)).collect();
         self.wall_p = vec![0.0; n];
         self.wall_rho = vec![self.params.eos.rho0; n];
         let order = world.grid_bodies.clone();
@@ -296,39 +409,115 @@ impl Stage for FluidStage {
         let fl = &w.bodies[self.fluid].particles;
         let data = self.data(w);
         let eos = self.params.eos;
-        let (h, kernel, g) = (self.h, self.kernel, self.params.gravity);
+        let (h, g) = (self.h, self.params.gravity);
+        let kh = self.kernel.at(h);
         let c0 = eos.c0;
         let delta = self.params.delta.map(|d| 2.0 * d * h * c0);
         let wall_volume = &self.wall_volume;
         let wall_rho = &self.wall_rho;
         let wall_vc = &self.wall_vc;
 
-        // 1. continuity with the velocities the positions just drifted with: ρ_{n+1} = ρ_n + Δt Dρ
-        let rate: Vec<f64> = (0..nf)
-            .into_par_iter()
-            .with_min_len(256)
-            .map(|i| {
-                let (vi, ri) = (fl.velocity[i], data.density[i]);
-                let mut drho = 0.0;
-                grid.for_each_neighbor(i, |j, d, r| {
-                    let gw = kernel.grad_with_r(-d, r, h);
-                    if j < nf {
-                        drho += fl.mass[j] * (vi - fl.velocity[j]).dot(&gw);
-                        if let Some(dc) = delta {
-                            let rj = data.density[j];
-                            let psi = (rj - ri) - eos.rho0 * g.dot(&d) / (c0 * c0);
-                            drho += dc * psi * d.dot(&gw) / (r * r) * fl.mass[j] / rj;
-                        }
-                    } else {
+        // 1. continuity with the velocities the positions just drifted with: ρ_{n+1} = ρ_n + Δt Dρ. The sweep
+        // also records each fluid particle's neighbour pairs (index, x_j − x_i, r, (dW/dr)/r), which the
+        // momentum pass reads back instead of sweeping the grid again.
+        let correct = self.params.gradient_correction;
+        let dim = w.dim;
+        let mut pairs = std::mem::take(&mut self.pairs);
+        pairs.resize_with(nf.div_ceil(PAIR_CHUNK), PairChunk::default);
+        pairs.truncate(nf.div_ceil(PAIR_CHUNK));
+        let mut rate = vec![0.0; nf];
+        let kg = eos.rho0 / (c0 * c0);
+        // what the continuity sweep reads of a neighbour, packed by grid index (fluid, then walls): the
+        // velocity it shows, its mass, density and volume
+        let mut cs = std::mem::take(&mut self.gather_c);
+        cs.resize(nf + wall_volume.len(), Gather::default());
+        {
+            let (csf, csw) = cs.split_at_mut(nf);
+            csf.par_iter_mut().enumerate().with_min_len(1024).for_each(|(j, s)| {
+                let (m, r) = (fl.mass[j], data.density[j]);
+                *s = Gather { v: fl.velocity[j], m, rho: r, x: m / r };
+            });
+            csw.par_iter_mut().enumerate().with_min_len(1024).for_each(|(k, s)| {
+                let (r, v) = (wall_rho[k], wall_volume[k]);
+                *s = Gather { v: wall_vc[k], m: r * v, rho: r, x: v };
+            });
+        }
+        let cs = cs;
+        // walls with a fluid neighbour (the neighbour relation is symmetric): the others need no sweep
+        let wet = &self.wet;
+        wet.par_iter().for_each(|f| f.store(false, Ordering::Relaxed));
+        let mut lmat = if correct { vec![Mat3::identity(); nf] } else { Vec::new() };
+        let mut fallback = if correct { vec![false; nf] } else { Vec::new() };
+        if correct {
+            // With the gradient correction, the same sweep accumulates B_i = Σ_j V_j ∇_iW_ij ⊗ (x_j − x_i) and
+            // T_i = Σ_j m_j (v_i − v_j) ⊗ ∇_iW_ij, and Dρ_i = L_i : T_i = Σ_j m_j v_ij·(L_i ∇_iW_ij), L_i = B_i⁻¹.
+            pairs
+                .par_iter_mut()
+                .zip(rate.par_chunks_mut(PAIR_CHUNK))
+                .zip(lmat.par_chunks_mut(PAIR_CHUNK))
+                .zip(fallback.par_chunks_mut(PAIR_CHUNK))
+                .enumerate()
+                .for_each(|(c, (((chunk, rates), ls), fbs))| {
+                    let first = c * PAIR_CHUNK;
+                    chunk.clear();
+                    for k in 0..rates.len() {
+                        let i = first + k;
+                        let (vi, ri) = (fl.velocity[i], data.density[i]);
+                        let mut b = MomentMatrix::new(dim);
+                        let mut t = Mat3::zeros();
+                        let mut diff = 0.0;
+                        record(grid, &kh, chunk, i, |j, d, f, gw| {
+                            let sj = &cs[j];
+                            b.add(sj.x, &gw, &d);
+                            t += (vi - sj.v) * (gw * sj.m).transpose();
+                            if j < nf {
+                                if let Some(dc) = delta {
+                                    let psi = (sj.rho - ri) - kg * g.dot(&d);
+                                    diff -= dc * psi * f * sj.x;
+                                }
+                            } else {
+                                wet[j - nf].store(true, Ordering::Relaxed);
+                            }
+                        });
+                        let (l, ok) = match b.inverse(CORRECTION_MAX_CONDITION) {
+                            Ok(l) => (l, true),
+                            Err(_) => (Mat3::identity(), false),
+                        };
+                        rates[k] = l.component_mul(&t).sum() + diff;
+                        ls[k] = l;
+                        fbs[k] = !ok;
+                    }
+                    chunk.seal();
+                });
+        } else {
+            pairs.par_iter_mut().zip(rate.par_chunks_mut(PAIR_CHUNK)).enumerate().for_each(|(c, (chunk, rates))| {
+                let first = c * PAIR_CHUNK;
+                chunk.clear();
+                for (k, rate) in rates.iter_mut().enumerate() {
+                    let i = first + k;
+                    let (vi, ri) = (fl.velocity[i], data.density[i]);
+                    let mut drho = 0.0;
+                    record(grid, &kh, chunk, i, |j, d, f, gw| {
                         // walls show the fluid's velocity with its normal part mirrored: impermeable, and
                         // consistent for the tangential divergence near the wall
-                        let k = j - nf;
-                        drho += wall_rho[k] * wall_volume[k] * (vi - wall_vc[k]).dot(&gw);
-                    }
-                });
-                drho
-            })
-            .collect();
+                        let sj = &cs[j];
+                        drho += sj.m * (vi - sj.v).dot(&gw);
+                        if j < nf {
+                            if let Some(dc) = delta {
+                                // (x_j − x_i)·∇_iW_ij / r² = −(dW/dr)/r
+                                let psi = (sj.rho - ri) - kg * g.dot(&d);
+                                drho -= dc * psi * f * sj.x;
+                            }
+                        } else {
+                            wet[j - nf].store(true, Ordering::Relaxed);
+                        }
+                    });
+                    *rate = drho;
+                }
+                chunk.seal();
+            });
+        }
+        let fallbacks = fallback.iter().filter(|&&f| f).count() as u64;
         // with a tension cut-off, a density below the cut-off's is a separated fluid: it is held there
         let rho_min = match self.params.tension {
             Tension::Cutoff { p_min } => eos.density(p_min),
@@ -347,15 +536,16 @@ impl Stage for FluidStage {
             .into_par_iter()
             .with_min_len(256)
             .map(|k| {
+                if !wet[k].load(Ordering::Relaxed) {
+                    return (eos.background, eos.rho0, Vec3::zeros(), false, Vec3::zeros());
+                }
                 let (mut wsum, mut psum, mut hyd, mut vsum) = (0.0, 0.0, 0.0, Vec3::zeros());
-                grid.for_each_neighbor(nf + k, |j, d, r| {
-                    if j < nf {
-                        let wk = kernel.w(r, h);
-                        wsum += wk;
-                        psum += pressure[j] * wk;
-                        hyd += rho[j] * g.dot(&(-d)) * wk;
-                        vsum += fl.velocity[j] * wk;
-                    }
+                grid.for_each_neighbor_below(nf + k, nf, |j, d, r| {
+                    let wk = kh.w(r);
+                    wsum += wk;
+                    psum += pressure[j] * wk;
+                    hyd += rho[j] * g.dot(&(-d)) * wk;
+                    vsum += fl.velocity[j] * wk;
                 });
                 if wsum <= 0.0 {
                     return (eos.background, eos.rho0, Vec3::zeros(), false, Vec3::zeros());
@@ -373,23 +563,34 @@ impl Stage for FluidStage {
         let two_mu = 2.0 * self.params.viscosity;
         let eps = 0.01 * h * h;
 
-        // 3. momentum
-        let out: Vec<(Vec3, f64)> = (0..nf)
-            .into_par_iter()
-            .with_min_len(256)
-            .map(|i| {
-                let (vi, ri, pi) = (fl.velocity[i], rho[i], pressure[i]);
-                let pri = pi / (ri * ri);
+        // 3. momentum, over the pairs recorded by the continuity sweep (the same neighbours in the same order)
+        // what the momentum pass reads of a neighbour, packed by grid index: velocity, mass, density, p/ρ²
+        let mut ms = std::mem::take(&mut self.gather_m);
+        ms.resize(nf + wall_volume.len(), Gather::default());
+        {
+            let (msf, msw) = ms.split_at_mut(nf);
+            msf.par_iter_mut().enumerate().with_min_len(1024).for_each(|(j, s)| {
+                let r = rho[j];
+                *s = Gather { v: fl.velocity[j], m: fl.mass[j], rho: r, x: pressure[j] / (r * r) };
+            });
+            msw.par_iter_mut().enumerate().with_min_len(1024).for_each(|(k, s)| {
+                let (p, r, v, _, _) = wall_state[k];
+                *s = Gather { v, m: r * wall_volume[k], rho: r, x: p / (r * r) };
+            });
+        }
+        let ms = ms;
+        let mut out: Vec<(Vec3, f64)> = vec![(Vec3::zeros(), 0.0); nf];
+        pairs.par_iter().zip(out.par_chunks_mut(PAIR_CHUNK)).enumerate().for_each(|(c, (chunk, outs))| {
+            for (k, o) in outs.iter_mut().enumerate() {
+                let i = c * PAIR_CHUNK + k;
+                let (vi, ri, pri) = (fl.velocity[i], rho[i], ms[i].x);
+                let li = if correct { lmat[i] } else { Mat3::identity() };
                 let (mut acc, mut visc_acc) = (Vec3::zeros(), Vec3::zeros());
-                grid.for_each_neighbor(i, |j, d, r| {
-                    let gw = kernel.grad_with_r(-d, r, h);
-                    let (vj, rj, pj, mj) = if j < nf {
-                        (fl.velocity[j], rho[j], pressure[j], fl.mass[j])
-                    } else {
-                        let k = j - nf;
-                        let (pw, rw, vw, _, _) = wall_state[k];
-                        (vw, rw, pw, rw * wall_volume[k])
-                    };
+                for pair in &chunk.pairs[chunk.start[k] as usize..chunk.start[k + 1] as usize] {
+                    let (j, d, r) = (pair.j as usize, pair.d, pair.r);
+                    let gw = (-d) * pair.f;
+                    let sj = &ms[j];
+                    let (vj, rj, prj, mj) = (sj.v, sj.rho, sj.x, sj.m);
                     let vr = -(vi - vj).dot(&d);
                     // free-slip walls exert no viscous force (Adami et al. 2012)
                     let pi_ij = if vr < 0.0 && (j < nf || no_slip) {
@@ -398,7 +599,16 @@ impl Stage for FluidStage {
                     } else {
                         0.0
                     };
-                    acc -= gw * (mj * (pri + pj / (rj * rj) + pi_ij));
+                    if correct && j < nf {
+                        // p_i/ρ_i² L_i∇W_ij + p_j/ρ_j² L_j∇W_ij: antisymmetric in i, j (momentum), and the
+                        // work of the corrected continuity equation (energy). Wall pairs keep the plain
+                        // gradient: a near-wall particle's L_i in an impact must not turn the wall's push
+                        let lgi = li * gw;
+                        let lgj = lmat[j] * gw;
+                        acc -= lgi * (mj * pri) + lgj * (mj * prj) + gw * (mj * pi_ij);
+                    } else {
+                        acc -= gw * (mj * (pri + prj + pi_ij));
+                    }
                     visc_acc -= gw * (mj * pi_ij);
                     if two_mu > 0.0 && (j < nf || no_slip) {
                         // Morris et al. (1997): x_ij·∇_iW_ij < 0, so this damps v_ij = v_i − v_j
@@ -406,14 +616,19 @@ impl Stage for FluidStage {
                         acc += lam;
                         visc_acc += lam;
                     }
-                });
-                (acc, fl.mass[i] * visc_acc.dot(&vi))
-            })
-            .collect();
+                }
+                *o = (acc, fl.mass[i] * visc_acc.dot(&vi));
+            }
+        });
+        self.pairs = pairs;
+        self.gather_c = cs;
+        self.gather_m = ms;
 
         let power = reduce::sum(out.len(), |i| out[i].1);
         self.dissipated -= power * ctx.dt;
         self.tension_clamps += clamps + wall_clamps;
+        self.correction_fallbacks += fallbacks;
+        self.correction = lmat;
         for (k, s) in wall_state.iter().enumerate() {
             self.wall_p[k] = s.0;
             self.wall_rho[k] = s.1;
@@ -428,7 +643,9 @@ impl Stage for FluidStage {
             first += n;
         }
         let name = world.bodies[self.fluid].name.clone();
-        if let Some(i) = rho.par_iter().position_first(|r| !(r.is_finite() && *r > 0.0)) {
+        let bad = |r: &f64| !(r.is_finite() && *r > 0.0);
+        let all_good = rho.par_chunks(4096).all(|c| !c.iter().any(bad));
+        if let Some(i) = (!all_good).then(|| rho.par_iter().position_first(bad)).flatten() {
             return Err(SimError::NonFinite { time: ctx.time, body: name, particle: i, field: "density".into() });
         }
         let body = &mut world.bodies[self.fluid];
@@ -442,12 +659,16 @@ impl Stage for FluidStage {
 
     fn monitors(&self, world: &World) -> Vec<(String, f64)> {
         let name = &world.bodies[self.fluid].name;
-        vec![
+        let mut m = vec![
             (format!("{name}.outflow_mass"), self.outflow_mass),
             (format!("{name}.outflow_count"), self.outflow_count as f64),
             (format!("{name}.tension_clamps"), self.tension_clamps as f64),
             (format!("{name}.max_pressure"), self.data(world).pressure.iter().copied().fold(f64::NAN, f64::max)),
-        ]
+        ];
+        if self.params.gradient_correction {
+            m.push((format!("{name}.correction_fallbacks"), self.correction_fallbacks as f64));
+        }
+        m
     }
 
     fn energy(&self, world: &World) -> EnergyShare {
@@ -455,5 +676,116 @@ impl Stage for FluidStage {
         let d = self.data(world);
         let internal = reduce::sum(p.len(), |i| p.mass[i] * self.params.eos.energy_per_mass(d.density[i]));
         EnergyShare { internal, dissipated: self.dissipated, ..Default::default() }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eos::EosKind;
+    use sph_core::grid::{GridConfig, NeighborGrid};
+    use sph_core::kernel::KernelKind;
+    use sph_core::particles::ParticleSet;
+    use sph_core::world::{Body, BodyKind};
+
+    /// A jittered 2-D water block (free surface on top and at both sides) standing on three wall layers;
+    /// one force evaluation with the gradient correction on. Returns the world, the stage, h and the fluid
+    /// particles' volumes m/ρ at the evaluation (before it updated the densities).
+    fn block_on_a_wall() -> (World, FluidStage, f64, Vec<f64>) {
+        let dx = 0.05;
+        let jitter = |k: usize, s: f64| 0.2 * dx * (s * k as f64).sin();
+        let mut fluid = Vec::new();
+        for j in 0..6 {
+            for i in 0..10 {
+                let k = fluid.len();
+                fluid.push(Vec3::new(
+                    (i as f64 + 0.5) * dx + jitter(k, 1.7),
+                    (j as f64 + 0.5) * dx + jitter(k, 2.3),
+                    0.0,
+                ));
+            }
+        }
+        let wall: Vec<Vec3> = (0..3)
+            .flat_map(|j| (-3..13).map(move |i| Vec3::new((i as f64 + 0.5) * dx, -(j as f64 + 0.5) * dx, 0.0)))
+            .collect();
+        let rho0 = 1000.0;
+        let mut world = World::new(2);
+        let mut f = Body::new("water", BodyKind::Fluid, ParticleSet::new(fluid, dx * dx, rho0), dx);
+        // a non-uniform density, so that V_j = m_j/ρ_j differs from particle to particle
+        let mut data = FluidData::new(f.particles.len(), rho0);
+        for (k, r) in data.density.iter_mut().enumerate() {
+            *r = rho0 * (1.0 + 0.01 * (0.9 * k as f64).cos());
+        }
+        let volumes: Vec<f64> = data.density.iter().zip(&f.particles.mass).map(|(r, m)| m / r).collect();
+        f.data = Some(Box::new(data));
+        let mut wb = Body::new("tank", BodyKind::Wall, ParticleSet::new(wall, dx * dx, rho0), dx);
+        wb.fixed = true;
+        world.bodies.push(f);
+        world.bodies.push(wb);
+        let h = 1.3 * dx;
+        let kernel = Kernel::new(KernelKind::WendlandC2, 2);
+        world.grid = Some(
+            NeighborGrid::new(GridConfig { radius: kernel.radius(h), dim: 2, domain: None, periodic: [false; 3] })
+                .unwrap(),
+        );
+        world.grid_bodies = vec![0, 1];
+        world.update_grid();
+        let params = FluidParams {
+            eos: Eos { kind: EosKind::Tait { gamma: 7.0 }, rho0, c0: 20.0, background: 0.0 },
+            tension: Tension::Cutoff { p_min: 0.0 },
+            alpha: 0.02,
+            beta: 0.0,
+            viscosity: 0.0,
+            delta: Some(0.1),
+            no_slip: false,
+            gravity: Vec3::new(0.0, -9.81, 0.0),
+            domain: None,
+            gradient_correction: true,
+        };
+        let mut stage = FluidStage::new(0, vec![1], params, kernel, h, "fluid:water".into());
+        stage.init(&mut world).unwrap();
+        stage.forces(&mut world, &StepCtx { time: 0.0, dt: 1e-5, step: 0 }).unwrap();
+        (world, stage, h, volumes)
+    }
+
+    #[test]
+    fn corrected_gradient_of_a_linear_field_is_exact_at_the_free_surface_and_the_wall() {
+        let (world, stage, h, volumes) = block_on_a_wall();
+        let grid = world.grid.as_ref().unwrap();
+        let nf = grid.body_offsets()[1];
+        let a = Vec3::new(1.7, -0.4, 0.0);
+        let f = |x: &Vec3| a.dot(x) + 0.9;
+        let l = stage.correction_matrices();
+        assert_eq!(l.len(), nf);
+        assert_eq!(stage.correction_fallbacks(), 0, "every particle of the block has a well-posed neighbourhood");
+        let (mut worst_plain, mut worst_corrected) = (0.0f64, 0.0f64);
+        for (i, li) in l.iter().enumerate() {
+            let xi = grid.position(i);
+            let mut raw = Vec3::zeros();
+            grid.for_each_neighbor(i, |j, d, r| {
+                let v = if j < nf { volumes[j] } else { stage.wall_volume[j - nf] };
+                raw += stage.kernel.grad_with_r(-d, r, h) * (v * (f(&(xi + d)) - f(&xi)));
+            });
+            worst_plain = worst_plain.max((raw - a).norm() / a.norm());
+            worst_corrected = worst_corrected.max((li * raw - a).norm() / a.norm());
+        }
+        assert!(worst_corrected < 1e-10, "corrected gradient off by {worst_corrected:.2e} (relative)");
+        assert!(
+            worst_plain > 0.2,
+            "the plain gradient is unexpectedly exact ({worst_plain:.3}): the test shows nothing"
+        );
+    }
+
+    #[test]
+    fn a_lone_particle_keeps_the_plain_gradient_and_is_counted() {
+        let (mut world, mut stage, _, _) = block_on_a_wall();
+        // a splash droplet far above the block: no neighbour at all
+        let b = &mut world.bodies[0];
+        b.particles.position[59] = Vec3::new(0.25, 2.0, 0.0);
+        world.update_grid();
+        stage.forces(&mut world, &StepCtx { time: 0.0, dt: 1e-5, step: 1 }).unwrap();
+        assert_eq!(stage.correction_fallbacks(), 1);
+        assert_eq!(stage.correction_matrices()[59], Mat3::identity());
+        assert!(stage.monitors(&world).iter().any(|(n, v)| n == "water.correction_fallbacks" && *v == 1.0));
     }
 }
