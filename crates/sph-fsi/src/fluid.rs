@@ -142,17 +142,12 @@ pub const CORRECTION_MAX_CONDITION: f64 = 50.0;
 /// thread count, only the parallel granularity does).
 const PAIR_CHUNK: usize = 128;
 
-/// One neighbour pair as the continuity sweep saw it.
-#[derive(Clone, Copy, Debug)]
-struct Pair {
-    /// Global (grid) index of the neighbour.
-    j: u32,
-    /// x_j − x_i and its length.
-    d: Vec3,
-    r: f64,
-    /// (dW/dr)/r: ∇_iW_ij = −d f.
-    f: f64,
-}
+/// One neighbour pair as the continuity sweep saw it: the neighbour's global (grid) index only. The momentum
+/// pass recomputes x_j − x_i from the grid's stored positions exactly as the sweep did (the same minimum
+/// image, bitwise the same numbers), so a pair costs 4 bytes (≈ 300 B per particle in 3-D) instead of the
+/// 48 of a stored displacement, length and kernel factor (3.5 KB per particle), while the momentum pass
+/// still skips the grid's cell scan and its candidates outside the support.
+type Pair = u32;
 
 /// The pairs of PAIR_CHUNK consecutive fluid particles: particle k's are pairs[start[k]..start[k + 1]].
 /// The buffers are kept from step to step, so a step allocates nothing here once they have grown.
@@ -197,7 +192,7 @@ fn record(
     chunk.start.push(chunk.pairs.len() as u32);
     grid.for_each_neighbor(i, |j, d, r| {
         let f = kernel.grad_factor(r);
-        chunk.pairs.push(Pair { j: j as u32, d, r, f });
+        chunk.pairs.push(j as Pair);
         each(j, d, f, (-d) * f);
     });
 }
@@ -586,9 +581,13 @@ impl Stage for FluidStage {
                 let (vi, ri, pri) = (fl.velocity[i], rho[i], ms[i].x);
                 let li = if correct { lmat[i] } else { Mat3::identity() };
                 let (mut acc, mut visc_acc) = (Vec3::zeros(), Vec3::zeros());
-                for pair in &chunk.pairs[chunk.start[k] as usize..chunk.start[k + 1] as usize] {
-                    let (j, d, r) = (pair.j as usize, pair.d, pair.r);
-                    let gw = (-d) * pair.f;
+                let xi = grid.position(i);
+                for &pair in &chunk.pairs[chunk.start[k] as usize..chunk.start[k + 1] as usize] {
+                    let j = pair as usize;
+                    // the sweep's own arithmetic: displacement to the stored position, then its length
+                    let d = grid.displacement(&xi, &grid.position(j));
+                    let r = d.norm_squared().sqrt();
+                    let gw = (-d) * kh.grad_factor(r);
                     let sj = &ms[j];
                     let (vj, rj, prj, mj) = (sj.v, sj.rho, sj.x, sj.m);
                     let vr = -(vi - vj).dot(&d);
