@@ -331,14 +331,23 @@ def key(r):
     return f"{r['case']}|{r['level']}|{r['variant']}"
 
 
-def load_cache():
-    path = OUT / "results.json"
-    return json.loads(path.read_text()) if path.exists() else {}
+CACHE = "results.json"
+
+
+def load_cache(all_files=False):
+    """This run's cache, or with `all_files` every target/study/results*.json merged (studies run side by side
+    write their own files)."""
+    files = sorted(OUT.glob("results*.json")) if all_files else [OUT / CACHE]
+    out = {}
+    for path in files:
+        if path.exists():
+            out.update(json.loads(path.read_text()))
+    return out
 
 
 def save_cache(cache):
     OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "results.json").write_text(json.dumps(cache, indent=1, sort_keys=True))
+    (OUT / CACHE).write_text(json.dumps(cache, indent=1, sort_keys=True))
 
 
 # ------------------------------------------------------------------------------------------- analysis
@@ -495,7 +504,10 @@ def main():
     ap.add_argument("--levels", default="", help="comma-separated subset of coarse, middle, fine")
     ap.add_argument("--rerun", action="store_true", help="ignore cached results")
     ap.add_argument("--report-only", action="store_true", help="rewrite the report from cached results")
+    ap.add_argument("--cache", default="results.json", help="cache file under target/study (side-by-side studies)")
     a = ap.parse_args()
+    global CACHE
+    CACHE = a.cache
     cache = {} if a.rerun else load_cache()
     want = set(a.cases.split(",")) if a.cases else None
     wantv = set(a.variants.split(",")) if a.variants else None
@@ -512,7 +524,7 @@ def main():
                 save_cache(cache)
                 print(f"{r['case']:12s} {r['level']:6s} {r['variant']:13s} {r['wall']:7.1f} s  "
                       f"{r['error'] if r['ok'] else 'FAILED'}  {r['detail'][:80]}", flush=True)
-    report(cache)
+    report(load_cache(all_files=True))
 
 
 if __name__ == "__main__":
