@@ -16,10 +16,11 @@ pressure, pull-out cylinder) have no error to measure and are not in the study.
 
 The knobs are varied one at a time from the scenario's defaults ("default"), at each of the three levels
 (resolutions a factor 2 apart). A point is on its case's Pareto front when no other point of that case is both
-faster and more accurate. The presets are derived per family (fluid, shell): at the coarse, middle and fine
+faster and more accurate (errors within 2 % of each other and times within 5 % count as equal). The presets are derived per family (fluid, shell): at the coarse, middle and fine
 level, the variant whose points lie on the most fronts of that family's cases (every run of it stable), ties
-broken by the lower geometric-mean wall time (draft), error × time (standard) or error (fine); nodal integration
-is measured but never chosen (its hourglass mode grows in dynamic runs, which no case here shows). The preset's
+broken by the lower geometric-mean wall time (draft), error × time (standard) or error (fine). Not eligible: a
+variant with any failed run in its family, at any level (a preset must run wherever the defaults do), and nodal
+integration, measured but never chosen (its hourglass mode grows in dynamic runs, which no case here shows). The preset's
 spacing factor is the level's (2, 1, ½: the study's middle level stands for a scenario's own spacing)."""
 import argparse, json, re, subprocess, sys, time
 from concurrent.futures import ThreadPoolExecutor
@@ -351,13 +352,19 @@ def save_cache(cache):
 
 
 # ------------------------------------------------------------------------------------------- analysis
+# errors within 2 % (relative) of each other and wall times within 5 % count as equal: round-off and timer
+# noise must not put a point on a front
+ERR_TOL, TIME_TOL = 0.02, 0.05
+
+
 def pareto(points):
-    """Indices of the points not dominated (another point at most as slow and as inaccurate, one strictly)."""
-    front = []
-    for i, (t, e) in enumerate(points):
-        if not any((t2 <= t and e2 <= e and (t2 < t or e2 < e)) for j, (t2, e2) in enumerate(points) if j != i):
-            front.append(i)
-    return front
+    """Indices of the points that no other point dominates: at most as slow and as inaccurate (within the
+    tolerances) and clearly better in one of the two."""
+    def dominates(q, p):
+        (t2, e2), (t, e) = q, p
+        return (t2 <= t * (1 + TIME_TOL) and e2 <= e * (1 + ERR_TOL)
+                and (t2 < t * (1 - TIME_TOL) or e2 < e * (1 - ERR_TOL)))
+    return [i for i, p in enumerate(points) if not any(dominates(q, p) for j, q in enumerate(points) if j != i)]
 
 
 def gmean(xs):
@@ -383,10 +390,14 @@ def analyse(results):
                fine=("error", lambda rs: gmean([r["error"] for r in rs])))
     for family, knobs in KNOBS.items():
         cases = [c.name for c in CASES if c.family == family and c.name in by_case]
+        if not cases:
+            continue
+        # a preset must not fail: a variant with any failed run of this family, at any level, is not eligible
+        unstable = {r["variant"] for c in cases for r in by_case[c] if not r["ok"]}
         for level in LEVELS:
             scored = []
             for v in knobs:
-                if v in NOT_FOR_PRESETS:
+                if v in NOT_FOR_PRESETS or v in unstable:
                     continue
                 rs = [r for c in cases for r in by_case[c] if r["level"] == level and r["variant"] == v]
                 if len(rs) < len(cases) or not all(r["ok"] for r in rs):
@@ -399,9 +410,11 @@ def analyse(results):
             p = presets.setdefault(PRESET_OF_LEVEL[level], dict(spacing_factor=SPACING_FACTOR[level]))
             p[family] = dict(knobs[best[2]][2], variant=best[2])
             p.setdefault("results", {}).update({r["case"]: r for r in best[3]})
+            skipped = sorted((unstable | NOT_FOR_PRESETS) & set(knobs))
             lines.append(f"- **{PRESET_OF_LEVEL[level]}**, {family}: at the {level} level, "
                          + ", ".join(f"`{v}` on {-n} front(s)" for n, _, v, _ in scored)
-                         + f" → `{best[2]}` (ties by the geometric-mean {tie[level][0]}).")
+                         + f" → `{best[2]}` (ties by the geometric-mean {tie[level][0]})"
+                         + (f"; not eligible: {', '.join(f'`{v}`' for v in skipped)}" if skipped else "") + ".")
     return by_case, presets, lines
 
 
@@ -459,7 +472,8 @@ def report(results):
              " fine) and with the accuracy knobs varied one at a time from the scenario's defaults. Each run uses one"
              " thread on the 2-core development machine, two runs side by side: compare wall times within this page."
              " Error is against the case's reference (below each title); **P** marks the case's Pareto front (no"
-             " other run is both faster and more accurate). The plots show error against wall time, log–log, the"
+             " other run is both faster and more accurate; errors within 2 % of each other and times within 5 % count"
+             " as equal). The plots show error against wall time, log–log, the"
              " front dashed and its points outlined.\n",
              "Knobs: " + "; ".join(f"`{v}`: {d}" for fam in KNOBS.values() for v, (d, _, _) in fam.items() if v != "default") + ".\n"]
     parts.append("## Presets (`quality` in `[simulation]`)\n")
