@@ -505,7 +505,7 @@ def report(results):
         for r in rs:
             err = f"{r['error']:.3g}" if r["ok"] else "–"
             parts.append(f"| {r['label']} | `{r['variant']}` | {r.get('particles', '–')} | {r.get('steps', '–')} | "
-                         f"{r['wall']:.1f} | {err} | {'**P**' if r['pareto'] else ''} | {r['detail']} |")
+                         f"{r['wall']:.1f} | {err} | {'**P**' if r['pareto'] else ''} | {r['detail'].replace('|', chr(92) + '|')} |")
         parts.append(f"\n![{c.title}](speed-accuracy/{c.name}.png)\n")
     (DOC / "speed-accuracy.md").write_text("\n".join(parts))
 
