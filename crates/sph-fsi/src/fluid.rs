@@ -166,6 +166,8 @@ struct Gather {
     m: f64,
     rho: f64,
     x: f64,
+    /// The position the grid stored at its last update (momentum pass only: the recorded pairs' x_j).
+    pos: Vec3,
 }
 
 impl PairChunk {
@@ -430,11 +432,11 @@ impl Stage for FluidStage {
             let (csf, csw) = cs.split_at_mut(nf);
             csf.par_iter_mut().enumerate().with_min_len(1024).for_each(|(j, s)| {
                 let (m, r) = (fl.mass[j], data.density[j]);
-                *s = Gather { v: fl.velocity[j], m, rho: r, x: m / r };
+                *s = Gather { v: fl.velocity[j], m, rho: r, x: m / r, pos: Vec3::zeros() };
             });
             csw.par_iter_mut().enumerate().with_min_len(1024).for_each(|(k, s)| {
                 let (r, v) = (wall_rho[k], wall_volume[k]);
-                *s = Gather { v: wall_vc[k], m: r * v, rho: r, x: v };
+                *s = Gather { v: wall_vc[k], m: r * v, rho: r, x: v, pos: Vec3::zeros() };
             });
         }
         let cs = cs;
@@ -566,11 +568,11 @@ impl Stage for FluidStage {
             let (msf, msw) = ms.split_at_mut(nf);
             msf.par_iter_mut().enumerate().with_min_len(1024).for_each(|(j, s)| {
                 let r = rho[j];
-                *s = Gather { v: fl.velocity[j], m: fl.mass[j], rho: r, x: pressure[j] / (r * r) };
+                *s = Gather { v: fl.velocity[j], m: fl.mass[j], rho: r, x: pressure[j] / (r * r), pos: grid.position(j) };
             });
             msw.par_iter_mut().enumerate().with_min_len(1024).for_each(|(k, s)| {
                 let (p, r, v, _, _) = wall_state[k];
-                *s = Gather { v, m: r * wall_volume[k], rho: r, x: p / (r * r) };
+                *s = Gather { v, m: r * wall_volume[k], rho: r, x: p / (r * r), pos: grid.position(nf + k) };
             });
         }
         let ms = ms;
@@ -581,14 +583,14 @@ impl Stage for FluidStage {
                 let (vi, ri, pri) = (fl.velocity[i], rho[i], ms[i].x);
                 let li = if correct { lmat[i] } else { Mat3::identity() };
                 let (mut acc, mut visc_acc) = (Vec3::zeros(), Vec3::zeros());
-                let xi = grid.position(i);
+                let xi = ms[i].pos;
                 for &pair in &chunk.pairs[chunk.start[k] as usize..chunk.start[k + 1] as usize] {
                     let j = pair as usize;
-                    // the sweep's own arithmetic: displacement to the stored position, then its length
-                    let d = grid.displacement(&xi, &grid.position(j));
+                    let sj = &ms[j];
+                    // the sweep's own arithmetic: displacement to the grid's stored position, then its length
+                    let d = grid.displacement(&xi, &sj.pos);
                     let r = d.norm_squared().sqrt();
                     let gw = (-d) * kh.grad_factor(r);
-                    let sj = &ms[j];
                     let (vj, rj, prj, mj) = (sj.v, sj.rho, sj.x, sj.m);
                     let vr = -(vi - vj).dot(&d);
                     // free-slip walls exert no viscous force (Adami et al. 2012)
