@@ -155,6 +155,9 @@ type Pair = u32;
 struct PairChunk {
     start: Vec<u32>,
     pairs: Vec<Pair>,
+    /// In 2-D only, each pair's (dW/dr)/r as the sweep computed it (8 B more a pair; ≈ 20 neighbours in 2-D,
+    /// so ≈ 170 B a particle, against ≈ 600 B for the ≈ 74 neighbours of 3-D, which recompute it instead).
+    factor: Vec<f64>,
 }
 
 /// One neighbour's state as a sweep reads it, fluid and wall particles alike (one cache line instead of
@@ -174,6 +177,7 @@ impl PairChunk {
     fn clear(&mut self) {
         self.start.clear();
         self.pairs.clear();
+        self.factor.clear();
     }
     /// Closes the last particle's range.
     fn seal(&mut self) {
@@ -192,9 +196,13 @@ fn record(
     mut each: impl FnMut(usize, Vec3, f64, Vec3),
 ) {
     chunk.start.push(chunk.pairs.len() as u32);
+    let keep = grid.config().dim == 2;
     grid.for_each_neighbor(i, |j, d, r| {
         let f = kernel.grad_factor(r);
         chunk.pairs.push(j as Pair);
+        if keep {
+            chunk.factor.push(f);
+        }
         each(j, d, f, (-d) * f);
     });
 }
@@ -584,13 +592,19 @@ impl Stage for FluidStage {
                 let li = if correct { lmat[i] } else { Mat3::identity() };
                 let (mut acc, mut visc_acc) = (Vec3::zeros(), Vec3::zeros());
                 let xi = ms[i].pos;
-                for &pair in &chunk.pairs[chunk.start[k] as usize..chunk.start[k + 1] as usize] {
+                let range = chunk.start[k] as usize..chunk.start[k + 1] as usize;
+                let kept = if chunk.factor.is_empty() { None } else { Some(&chunk.factor[range.clone()]) };
+                for (n, &pair) in chunk.pairs[range].iter().enumerate() {
                     let j = pair as usize;
                     let sj = &ms[j];
                     // the sweep's own arithmetic: displacement to the grid's stored position, then its length
                     let d = grid.displacement(&xi, &sj.pos);
                     let r = d.norm_squared().sqrt();
-                    let gw = (-d) * kh.grad_factor(r);
+                    let f = match kept {
+                        Some(fs) => fs[n],
+                        None => kh.grad_factor(r),
+                    };
+                    let gw = (-d) * f;
                     let (vj, rj, prj, mj) = (sj.v, sj.rho, sj.x, sj.m);
                     let vr = -(vi - vj).dot(&d);
                     // free-slip walls exert no viscous force (Adami et al. 2012)
