@@ -150,5 +150,5 @@ fn explicit_keys_win_over_the_preset() {
 fn no_quality_key_means_the_built_in_defaults() {
     let text = FLUID.replace("QUALITY", "").replace("FLUID_KNOBS", "").replace("SPACING", "0.02");
     assert_eq!(courant(&text), 0.2);
-    assert!(common::scene(&text).settings.preset.is_none());
+    assert!(common::scene(&text).settings.preset().is_none());
 }

@@ -46,6 +46,13 @@ impl Quality {
     }
 }
 
+impl Settings {
+    /// The preset the scenario's `quality` names, if it names one.
+    pub fn preset(&self) -> Option<&'static Preset> {
+        self.quality.map(Quality::preset)
+    }
+}
+
 /// The largest Courant factor a scene with shell bodies accepts (measured: 0.7 stable on every shell case of the
 /// speed/accuracy study, 0.8 unstable on the cantilever under kinetic relaxation, which hid the growth).
 pub const SHELL_MAX_COURANT: f64 = 0.7;
@@ -61,9 +68,8 @@ pub struct Settings {
     pub policy: TimeStepPolicy,
     /// 0 = all cores.
     pub threads: usize,
-    pub quality: Quality,
-    /// The preset when the scenario names a `quality`; without one the built-in defaults hold.
-    pub preset: Option<&'static Preset>,
+    /// The scenario's `quality`; without one the built-in defaults hold and no preset applies.
+    pub quality: Option<Quality>,
     pub gravity: Vec3,
     pub kernel: KernelKind,
     pub smoothing_ratio: f64,
@@ -279,8 +285,7 @@ fn settings(c: &mut Checker, s: &Spanned<SimulationSpec>, fluid: bool, shell: bo
         series_interval: series_interval?,
         policy: policy?,
         threads,
-        quality: quality.unwrap_or(Quality::Standard),
-        preset,
+        quality,
         gravity: gravity?,
         kernel,
         smoothing_ratio: smoothing_ratio?,
@@ -487,18 +492,24 @@ fn initial_velocities(c: &mut Checker, bs: &BodySpec, particles: &mut ParticleSe
     }
 }
 
+/// An error `message(key)` at each of `keys` the scenario gave (keys that do not apply where they stand).
+fn refuse_keys(c: &mut Checker, keys: [(&str, Option<Range<usize>>); 4], message: impl Fn(&str) -> String) {
+    for (key, sp) in keys {
+        if sp.is_some() {
+            c.err(message(key), sp);
+        }
+    }
+}
+
 /// Errors for the fluid-only keys on a body of another kind.
 fn refuse_fluid_keys(c: &mut Checker, bs: &BodySpec) {
-    for (key, sp) in [
+    let keys = [
         ("walls", bs.walls.as_ref().map(|v| v.span())),
         ("no_slip", bs.no_slip.as_ref().map(|v| v.span())),
         ("domain", bs.domain.as_ref().map(|v| v.span())),
         ("hydrostatic", bs.hydrostatic.as_ref().map(|v| v.span())),
-    ] {
-        if sp.is_some() {
-            c.err(format!("`{key}` applies to fluid bodies only"), sp);
-        }
-    }
+    ];
+    refuse_keys(c, keys, |key| format!("`{key}` applies to fluid bodies only"));
 }
 
 /// Errors for the fluid-only numerical switches of a material used by a body of another kind (physical
@@ -620,7 +631,8 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
                 None
             }
         };
-        let spacing = c.positive(&bs.spacing, "spacing").map(|s| s * settings.preset.map_or(1.0, |p| p.spacing_factor));
+        let spacing =
+            c.positive(&bs.spacing, "spacing").map(|s| s * settings.preset().map_or(1.0, |p| p.spacing_factor));
         if kind == Some(BodyKind::Shell) || bs.shell.is_some() {
             if let (Some(BodyKind::Shell), Some(density), Some(spacing), Ok((_, mspec))) =
                 (kind, density, spacing, material)
@@ -634,7 +646,7 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
                     world.bodies.len(),
                     dim,
                     settings.max_particles.saturating_sub(total),
-                    settings.preset.map(|p| &p.shell),
+                    settings.preset().map(|p| &p.shell),
                 ) {
                     total += body.particles.len();
                     world.bodies.push(body);
@@ -710,16 +722,15 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
         }
         for bc in &bs.boundary {
             let bcs = bc.get_ref();
-            for (key, sp) in [
+            let shell_keys = [
                 ("displacement", bcs.displacement.as_ref().map(|v| v.span())),
                 ("rotation", bcs.rotation.as_ref().map(|v| v.span())),
                 ("ramp", bcs.ramp.as_ref().map(|v| v.span())),
                 ("ramp_time", bcs.ramp_time.as_ref().map(|v| v.span())),
-            ] {
-                if sp.is_some() {
-                    c.err(format!("a boundary's `{key}` applies to shell bodies only (use `velocity`)"), sp);
-                }
-            }
+            ];
+            refuse_keys(&mut c, shell_keys, |key| {
+                format!("a boundary's `{key}` applies to shell bodies only (use `velocity`)")
+            });
             let Ok(region) = boundary_region(&mut c, &bcs.region) else {
                 continue;
             };
@@ -1108,7 +1119,7 @@ fn fluid_params(c: &mut Checker, m: &MaterialSpec, bs: &BodySpec, settings: &Set
     };
     let alpha = coef(c, &m.alpha, 0.02, "alpha", 10.0);
     let beta = coef(c, &m.beta, 0.0, "beta", 10.0);
-    let preset = settings.preset.map(|p| &p.fluid);
+    let preset = settings.preset().map(|p| &p.fluid);
     let delta = coef(
         c,
         &m.density_diffusion,

@@ -185,6 +185,15 @@ impl PairChunk {
     }
 }
 
+/// The δ-SPH diffusion of fluid pair i–j with its sign for `Dρ_i -= …`: δ ψ_ij (dW/dr)/r V_j, where
+/// ψ_ij = (ρ_j − ρ_i) − (hydrostatic part `hydro` = ρ₀ g·(x_j − x_i)/c₀²) and (x_j − x_i)·∇_iW_ij / r² =
+/// −(dW/dr)/r = −`f`. One expression for the plain and the corrected continuity sweeps.
+#[inline]
+fn diffusion(dc: f64, sj: &Gather, ri: f64, hydro: f64, f: f64) -> f64 {
+    let psi = (sj.rho - ri) - hydro;
+    dc * psi * f * sj.x
+}
+
 /// Sweeps particle `i`'s neighbours, appends them to `chunk` as the next particle's pairs, and calls
 /// `each(j, x_j − x_i, (dW/dr)/r, ∇_iW_ij)` for each.
 #[inline]
@@ -477,8 +486,7 @@ impl Stage for FluidStage {
                             t += (vi - sj.v) * (gw * sj.m).transpose();
                             if j < nf {
                                 if let Some(dc) = delta {
-                                    let psi = (sj.rho - ri) - kg * g.dot(&d);
-                                    diff -= dc * psi * f * sj.x;
+                                    diff -= diffusion(dc, sj, ri, kg * g.dot(&d), f);
                                 }
                             } else {
                                 wet[j - nf].store(true, Ordering::Relaxed);
@@ -509,9 +517,7 @@ impl Stage for FluidStage {
                         drho += sj.m * (vi - sj.v).dot(&gw);
                         if j < nf {
                             if let Some(dc) = delta {
-                                // (x_j − x_i)·∇_iW_ij / r² = −(dW/dr)/r
-                                let psi = (sj.rho - ri) - kg * g.dot(&d);
-                                drho -= dc * psi * f * sj.x;
+                                drho -= diffusion(dc, sj, ri, kg * g.dot(&d), f);
                             }
                         } else {
                             wet[j - nf].store(true, Ordering::Relaxed);
@@ -576,7 +582,13 @@ impl Stage for FluidStage {
             let (msf, msw) = ms.split_at_mut(nf);
             msf.par_iter_mut().enumerate().with_min_len(1024).for_each(|(j, s)| {
                 let r = rho[j];
-                *s = Gather { v: fl.velocity[j], m: fl.mass[j], rho: r, x: pressure[j] / (r * r), pos: grid.position(j) };
+                *s = Gather {
+                    v: fl.velocity[j],
+                    m: fl.mass[j],
+                    rho: r,
+                    x: pressure[j] / (r * r),
+                    pos: grid.position(j),
+                };
             });
             msw.par_iter_mut().enumerate().with_min_len(1024).for_each(|(k, s)| {
                 let (p, r, v, _, _) = wall_state[k];

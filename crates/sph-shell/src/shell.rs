@@ -947,8 +947,8 @@ impl ShellSupport {
         }
     }
     fn hold_velocities(&self, world: &mut World, t: f64) {
-        let vel = self.velocity * self.rate_factor(t);
-        let omega = self.angular_velocity * self.rate_factor(t);
+        let rate = self.rate_factor(t);
+        let (vel, omega) = (self.velocity * rate, self.angular_velocity * rate);
         let n = world.bodies[self.body].particles.len();
         let idx = self.selection.indices(n);
         let b = &mut world.bodies[self.body];
