@@ -3,7 +3,6 @@
 
 use crate::probe::Probe;
 use crate::scenario::Settings;
-use sph_core::grid::{GridConfig, NeighborGrid};
 use sph_core::kernel::Kernel;
 use sph_core::schedule::{Energies, Schedule};
 use sph_core::stage::SimError;
@@ -22,6 +21,8 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// The scene, with the neighbourhoods its stages ask for built over the initial positions (a search that
+    /// cannot be laid out is an error here, before anything runs).
     pub(crate) fn new(
         settings: Settings,
         mut world: World,
@@ -30,22 +31,9 @@ impl Scene {
         kernel: Kernel,
         source_text: String,
         source_path: PathBuf,
-    ) -> Self {
-        if schedule.needs_grid() {
-            // one grid for the whole scene, over the bodies some stage needs, sized for the widest kernel
-            // in order of first appearance: a stage may rely on the order it asked for
-            let mut ids: Vec<usize> = Vec::new();
-            for b in schedule.stages().iter().flat_map(|s| s.neighbour_bodies()) {
-                if !ids.contains(&b) {
-                    ids.push(b);
-                }
-            }
-            let radius = ids.iter().map(|&b| kernel.radius(world.bodies[b].smoothing_length)).fold(0.0, f64::max);
-            let config = GridConfig { radius, dim: world.dim, domain: None, periodic: [false; 3] };
-            world.grid = NeighborGrid::new(config).ok();
-            world.grid_bodies = ids;
-        }
-        Self { settings, world, schedule, probes, kernel, source_text, source_path }
+    ) -> Result<Self, SimError> {
+        schedule.attach(&mut world)?;
+        Ok(Self { settings, world, schedule, probes, kernel, source_text, source_path })
     }
 
     pub fn time(&self) -> f64 {

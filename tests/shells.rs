@@ -51,7 +51,7 @@ fn run_to(s: &mut fissure::scene::Scene, t: f64) {
 /// Mean final displacement of the particles whose initial x is `x`.
 fn row_displacement(scene: &fissure::scene::Scene, x: f64) -> sph_core::Vec3 {
     let b = &scene.world.bodies[0];
-    let d = b.data::<sph_shell::ShellData>().unwrap();
+    let d = b.get::<sph_shell::ShellData>().unwrap();
     let idx: Vec<usize> = (0..b.particles.len()).filter(|&i| (d.initial_position[i].x - x).abs() < 1e-9).collect();
     idx.iter().map(|&i| d.displacement[i]).sum::<sph_core::Vec3>() / idx.len() as f64
 }
@@ -91,7 +91,7 @@ fn clamped_plate_centre_deflection_coarse() {
     let mut s = scene(&text);
     run_to(&mut s, 0.1);
     let b = &s.world.bodies[0];
-    let d = b.data::<sph_shell::ShellData>().unwrap();
+    let d = b.get::<sph_shell::ShellData>().unwrap();
     let c = (0..b.particles.len())
         .min_by(|&i, &j| {
             let di = (d.initial_position[i] - sph_core::Vec3::new(0.5, 0.5, 0.0)).norm();

@@ -68,11 +68,11 @@ fn shear_scene(mu: f64, walls: bool) -> fissure::scene::Scene {
     let viscosity = if mu > 0.0 { format!("viscosity = {mu}") } else { String::new() };
     let mut s = scene(&shear_text(&viscosity, walls));
     // periodic along x (and along y without walls): the loader builds open grids only
-    let radius = s.world.grid.as_ref().unwrap().config().radius;
+    let radius = s.world.neighbourhoods[0].grid.config().radius;
     let pad = if walls { 4.0 * DX } else { 0.0 };
     let domain = Aabb::new(Vec3::new(0.0, -pad, -1.0), Vec3::new(L, L + pad, 1.0));
     let config = GridConfig { radius, dim: 2, domain: Some(domain), periodic: [true, !walls, false] };
-    s.world.grid = Some(NeighborGrid::new(config).unwrap());
+    s.world.neighbourhoods[0].grid = NeighborGrid::new(config).unwrap();
     s
 }
 
@@ -150,10 +150,10 @@ fn couette_layer(body_keys: &str, grad: f64) -> fissure::scene::Scene {
     let depth = 8.0 * DX;
     let text = oil_text("viscosity = 1.0", depth, body_keys, Some(r#"["-x", "+x", "+y"]"#));
     let mut s = scene(&text);
-    let radius = s.world.grid.as_ref().unwrap().config().radius;
+    let radius = s.world.neighbourhoods[0].grid.config().radius;
     let domain = Aabb::new(Vec3::new(0.0, -4.0 * DX, -1.0), Vec3::new(L, 2.0 * depth, 1.0));
     let config = GridConfig { radius, dim: 2, domain: Some(domain), periodic: [true, false, false] };
-    s.world.grid = Some(NeighborGrid::new(config).unwrap());
+    s.world.neighbourhoods[0].grid = NeighborGrid::new(config).unwrap();
     let p = &mut s.world.bodies[0].particles;
     for (v, x) in p.velocity.iter_mut().zip(&p.position) {
         *v = Vec3::new(grad * x.y, 0.0, 0.0);

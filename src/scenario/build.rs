@@ -752,7 +752,7 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
         if let Some(faces) = faces {
             let (normal, depth) = faces.into_iter().unzip();
             let mirror = matches!(shape, Shape::Container { .. });
-            body.data = Some(Box::new(WallData::new(normal, depth, mirror)));
+            body.insert(WallData::new(normal, depth, mirror));
         }
         let id = world.bodies.len();
         if kind == BodyKind::Wall {
@@ -1112,8 +1112,20 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
     if !c.diags.is_empty() {
         return Err(fail(c));
     }
-    let schedule = Schedule::new(stages, settings.policy);
-    Ok(Scene::new(settings, world, schedule, probes, kernel, text.to_string(), path.to_path_buf()))
+    let schedule = match Schedule::new(stages, settings.policy) {
+        Ok(s) => s,
+        Err(e) => {
+            c.err(format!("the scene's stages cannot be scheduled: {e}"), None);
+            return Err(fail(c));
+        }
+    };
+    match Scene::new(settings, world, schedule, probes, kernel, text.to_string(), path.to_path_buf()) {
+        Ok(scene) => Ok(scene),
+        Err(e) => {
+            c.err(format!("the scene cannot be set up: {e}"), None);
+            Err(fail(c))
+        }
+    }
 }
 
 /// The material of a wall body given without one.
@@ -1282,5 +1294,5 @@ fn fluid_init(body: &mut Body, params: &FluidParams, hydrostatic: bool) {
             body.particles.mass[i] = rho * body.particles.volume[i];
         }
     }
-    body.data = Some(Box::new(data));
+    body.insert(data);
 }

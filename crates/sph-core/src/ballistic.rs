@@ -3,7 +3,7 @@
 //! (gravity and loads act on fluids and shells alike).
 
 use crate::reduce;
-use crate::stage::{Access, EnergyShare, SimError, Stage, StepCtx};
+use crate::stage::{Access, EnergyShare, Phase, SimError, Stage, StepCtx};
 use crate::world::{BodyId, World};
 use crate::Vec3;
 use rayon::prelude::*;
@@ -111,6 +111,9 @@ impl Stage for Gravity {
     fn name(&self) -> &str {
         "gravity"
     }
+    fn phase(&self) -> Phase {
+        Phase::Loads
+    }
     fn access(&self) -> Access {
         Access { reads: self.bodies.clone(), writes: self.bodies.clone() }
     }
@@ -167,6 +170,9 @@ impl Load {
 impl Stage for Load {
     fn name(&self) -> &str {
         &self.name
+    }
+    fn phase(&self) -> Phase {
+        Phase::Loads
     }
     fn access(&self) -> Access {
         Access { reads: vec![self.body], writes: vec![self.body] }
@@ -233,6 +239,9 @@ impl Stage for Plane {
     fn name(&self) -> &str {
         &self.name
     }
+    fn phase(&self) -> Phase {
+        Phase::Constraints
+    }
     fn access(&self) -> Access {
         Access { reads: self.bodies.clone(), writes: self.bodies.clone() }
     }
@@ -288,6 +297,9 @@ impl Damping {
 impl Stage for Damping {
     fn name(&self) -> &str {
         "damping"
+    }
+    fn phase(&self) -> Phase {
+        Phase::Loads
     }
     fn access(&self) -> Access {
         Access { reads: vec![self.body], writes: vec![self.body] }
@@ -355,6 +367,9 @@ impl FixedComponents {
 impl Stage for FixedComponents {
     fn name(&self) -> &str {
         "fixed_components"
+    }
+    fn phase(&self) -> Phase {
+        Phase::Constraints
     }
     fn access(&self) -> Access {
         Access { reads: vec![], writes: vec![self.body] }

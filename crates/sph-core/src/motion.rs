@@ -4,7 +4,7 @@
 //! the window, and its particles carry `velocity` while the window is open (zero before and after), so the
 //! stages that read a wall's velocity (the fluid's wall conditions) see the motion.
 
-use crate::stage::{Access, EnergyShare, SimError, Stage, StepCtx};
+use crate::stage::{Access, EnergyShare, Phase, SimError, Stage, StepCtx};
 use crate::world::{BodyId, World};
 use crate::Vec3;
 use rayon::prelude::*;
@@ -44,8 +44,14 @@ impl Stage for PrescribedMotion {
     fn name(&self) -> &str {
         &self.name
     }
+    fn phase(&self) -> Phase {
+        Phase::Motion
+    }
     fn access(&self) -> Access {
         Access { reads: vec![self.body], writes: vec![self.body] }
+    }
+    fn owns(&self) -> Vec<(BodyId, &'static str)> {
+        vec![(self.body, "position")]
     }
     fn init(&mut self, world: &mut World) -> Result<(), SimError> {
         let v = self.velocity_at(world.time);

@@ -3,7 +3,8 @@
 //! phases of a step.
 
 use crate::stage::{EnergyShare, SimError, Stage, StepCtx, StepLimit};
-use crate::world::World;
+use crate::world::{BodyId, NeighbourRequest, World};
+use crate::Vec3;
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
 
@@ -53,23 +54,146 @@ pub struct Timings {
     pub stages: Vec<(String, Duration)>,
 }
 
+/// Why a set of stages cannot be scheduled.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ScheduleError {
+    #[error("stages `{first}` and `{second}` both evolve `{field}` of body {body}")]
+    SharedOwnership { first: String, second: String, body: usize, field: String },
+    #[error("body {body} is in sub-cycled groups `{first}` and `{second}`")]
+    BodyInTwoGroups { body: usize, first: String, second: String },
+    #[error("sub-cycled group `{group}`: {message}")]
+    BadGroup { group: String, message: String },
+}
+
+/// A group of bodies integrated with their own, smaller step: k sub-steps of Δt/k inside each step of the
+/// rest of the scene, k = ⌈Δt / (courant × the group's stable step)⌉. The group's stages are those whose
+/// written bodies all belong to it; forces that other stages put on the group's bodies are held over the
+/// sub-steps (their value at the start of the step).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Subcycle {
+    pub name: String,
+    pub bodies: Vec<BodyId>,
+    pub courant: f64,
+}
+
+/// What one time-step group did: its name, the bodies it integrates, the steps it took and their lengths.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct GroupReport {
+    pub name: String,
+    pub bodies: Vec<BodyId>,
+    pub steps: u64,
+    pub last_dt: f64,
+    pub min_dt: f64,
+    pub max_dt: f64,
+    /// What bounds the group's step (the stage limit's reason), from the last step.
+    pub reason: String,
+}
+
+impl GroupReport {
+    fn record(&mut self, dt: f64, count: u64) {
+        if self.steps == 0 {
+            self.min_dt = dt;
+            self.max_dt = dt;
+        }
+        self.steps += count;
+        self.last_dt = dt;
+        self.min_dt = self.min_dt.min(dt);
+        self.max_dt = self.max_dt.max(dt);
+    }
+}
+
+/// A sub-cycled group at run time.
+struct Group {
+    spec: Subcycle,
+    /// Indices of its stages in the schedule.
+    stages: Vec<usize>,
+    /// Per body of the group: the forces of the group's own stages (as accelerations) from its last
+    /// evaluation, and those of the other stages, held over the sub-steps.
+    internal: Vec<Vec<Vec3>>,
+    held: Vec<Vec<Vec3>>,
+    report: GroupReport,
+}
+
 /// The ordered stages of a scene and how they are stepped.
 pub struct Schedule {
     stages: Vec<Box<dyn Stage>>,
     policy: TimeStepPolicy,
-    needs_grid: bool,
+    groups: Vec<Group>,
+    /// Per stage: whether it belongs to the outer step (no sub-cycled group).
+    outer: Vec<bool>,
+    outer_report: GroupReport,
     timings: Timings,
     initialised: bool,
 }
 
 impl Schedule {
-    pub fn new(stages: Vec<Box<dyn Stage>>, policy: TimeStepPolicy) -> Self {
-        let needs_grid = stages.iter().any(|s| s.needs_neighbours());
+    /// The stages in phase order (stable: stages of one phase keep the order given); refused if two
+    /// stages own one field.
+    pub fn new(mut stages: Vec<Box<dyn Stage>>, policy: TimeStepPolicy) -> Result<Self, ScheduleError> {
+        stages.sort_by_key(|s| s.phase());
+        let mut owners: Vec<((BodyId, &'static str), usize)> = Vec::new();
+        for (k, s) in stages.iter().enumerate() {
+            for o in s.owns() {
+                if let Some((_, first)) = owners.iter().find(|(p, _)| *p == o) {
+                    return Err(ScheduleError::SharedOwnership {
+                        first: stages[*first].name().to_string(),
+                        second: s.name().to_string(),
+                        body: o.0,
+                        field: o.1.to_string(),
+                    });
+                }
+                owners.push((o, k));
+            }
+        }
         let timings = Timings {
             stages: stages.iter().map(|s| (s.name().to_string(), Duration::ZERO)).collect(),
             ..Default::default()
         };
-        Self { stages, policy, needs_grid, timings, initialised: false }
+        let outer = vec![true; stages.len()];
+        let outer_report = GroupReport { name: "main".into(), ..Default::default() };
+        Ok(Self { stages, policy, groups: Vec::new(), outer, outer_report, timings, initialised: false })
+    }
+
+    /// Integrates `group.bodies` with sub-steps (see [`Subcycle`]).
+    pub fn with_subcycle(mut self, group: Subcycle) -> Result<Self, ScheduleError> {
+        let bad = |m: &str| ScheduleError::BadGroup { group: group.name.clone(), message: m.to_string() };
+        if group.bodies.is_empty() {
+            return Err(bad("it has no body"));
+        }
+        if !(group.courant > 0.0 && group.courant.is_finite()) {
+            return Err(bad("its Courant factor must be positive"));
+        }
+        for g in &self.groups {
+            if let Some(&b) = group.bodies.iter().find(|b| g.spec.bodies.contains(b)) {
+                return Err(ScheduleError::BodyInTwoGroups {
+                    body: b,
+                    first: g.spec.name.clone(),
+                    second: group.name.clone(),
+                });
+            }
+        }
+        let stages: Vec<usize> = (0..self.stages.len())
+            .filter(|&k| {
+                let w = self.stages[k].access().writes;
+                !w.is_empty() && w.iter().all(|b| group.bodies.contains(b))
+            })
+            .collect();
+        if stages.is_empty() {
+            return Err(bad("no stage acts on its bodies alone"));
+        }
+        for &k in &stages {
+            self.outer[k] = false;
+        }
+        let n = group.bodies.len();
+        let report = GroupReport { name: group.name.clone(), bodies: group.bodies.clone(), ..Default::default() };
+        self.groups.push(Group {
+            spec: group,
+            stages,
+            internal: vec![Vec::new(); n],
+            held: vec![Vec::new(); n],
+            report,
+        });
+        Ok(self)
     }
 
     pub fn policy(&self) -> TimeStepPolicy {
@@ -82,12 +206,33 @@ impl Schedule {
     pub fn stages(&self) -> &[Box<dyn Stage>] {
         &self.stages
     }
-    /// Whether a neighbour grid is needed.
-    pub fn needs_grid(&self) -> bool {
-        self.needs_grid
+    /// The neighbourhoods the stages ask for.
+    pub fn neighbour_requests(&self) -> Vec<(String, NeighbourRequest)> {
+        self.stages.iter().flat_map(|s| s.neighbourhoods().into_iter().map(|r| (s.name().to_string(), r))).collect()
     }
     pub fn timings(&self) -> &Timings {
         &self.timings
+    }
+    /// Every time-step group (the main step first, then each sub-cycled group) and what it did so far.
+    pub fn groups(&self) -> Vec<GroupReport> {
+        let mut v = vec![self.outer_report.clone()];
+        v.extend(self.groups.iter().map(|g| g.report.clone()));
+        v
+    }
+
+    /// Builds the neighbourhoods the stages ask for (a grid that cannot be laid out is an error naming the
+    /// stage). Called by [`Schedule::init`] if not called before.
+    pub fn attach(&self, world: &mut World) -> Result<(), SimError> {
+        for (stage, r) in self.neighbour_requests() {
+            world.request_neighbours(&r).map_err(|e| SimError::Stage {
+                stage,
+                time: world.time,
+                body: None,
+                particle: None,
+                message: format!("its neighbour search cannot be laid out: {e}"),
+            })?;
+        }
+        Ok(())
     }
 
     /// Initialises every stage and evaluates the accelerations at t = 0. Called by the first
@@ -96,21 +241,33 @@ impl Schedule {
         if self.initialised {
             return Ok(());
         }
+        self.attach(world)?;
         for s in &mut self.stages {
             s.init(world)?;
         }
         let ctx = StepCtx { time: world.time, dt: 0.0, step: world.step };
         self.refresh_grid(world);
-        self.evaluate_forces(world, &ctx)?;
+        if self.groups.is_empty() {
+            self.evaluate_forces(world, &ctx, None)?;
+        } else {
+            for g in 0..self.groups.len() {
+                self.group_forces(world, g, &ctx)?;
+            }
+            self.outer_forces(world, &ctx)?;
+        }
         self.initialised = true;
         check_finite(world)
     }
 
-    /// The smallest stage limit, if any stage has one.
-    pub fn stable_limit(&self, world: &World) -> Option<StepLimit> {
-        self.stages.iter().filter_map(|s| s.stable_dt(world)).min_by(|a, b| a.dt.total_cmp(&b.dt))
+    /// The smallest limit of the given stages, if any has one.
+    fn limit_of(&self, world: &World, stages: impl Iterator<Item = usize>) -> Option<StepLimit> {
+        stages.filter_map(|k| self.stages[k].stable_dt(world)).min_by(|a, b| a.dt.total_cmp(&b.dt))
     }
 
+    /// The smallest limit of the stages of the main step, if any has one.
+    pub fn stable_limit(&self, world: &World) -> Option<StepLimit> {
+        self.limit_of(world, (0..self.stages.len()).filter(|&k| self.outer[k]))
+    }
     /// The step to take now, and what bounds it.
     pub fn next_dt(&self, world: &World) -> Result<(f64, String), SimError> {
         let limit = self.stable_limit(world);
@@ -147,46 +304,211 @@ impl Schedule {
     /// Advances the world by `dt`.
     pub fn step(&mut self, world: &mut World, dt: f64) -> Result<(), SimError> {
         self.init(world)?;
+        if !self.groups.is_empty() {
+            return self.step_grouped(world, dt);
+        }
+        let ctx0 = StepCtx { time: world.time, dt, step: world.step };
         let t0 = Instant::now();
-        kick(world, 0.5 * dt);
-        drift(world, dt);
+        kick(world, 0.5 * dt, None);
+        self.timings.integrate += t0.elapsed();
+        self.run_hook(world, &ctx0, Hook::BeforeDrift, None)?;
+        let t0 = Instant::now();
+        drift(world, dt, None);
         world.time += dt;
         self.timings.integrate += t0.elapsed();
         let ctx = StepCtx { time: world.time, dt, step: world.step };
-        for (k, s) in self.stages.iter_mut().enumerate() {
-            let t = Instant::now();
-            s.after_drift(world, &ctx)?;
-            self.timings.stages[k].1 += t.elapsed();
-        }
+        self.run_hook(world, &ctx, Hook::AfterDrift, None)?;
         self.refresh_grid(world);
-        self.evaluate_forces(world, &ctx)?;
+        self.evaluate_forces(world, &ctx, None)?;
         let t0 = Instant::now();
-        kick(world, 0.5 * dt);
+        kick(world, 0.5 * dt, None);
         self.timings.integrate += t0.elapsed();
-        for (k, s) in self.stages.iter_mut().enumerate() {
-            let t = Instant::now();
-            s.after_kick(world, &ctx)?;
-            self.timings.stages[k].1 += t.elapsed();
-        }
+        self.run_hook(world, &ctx, Hook::AfterKick, None)?;
         world.step += 1;
+        self.outer_report.record(dt, 1);
         check_finite(world)
     }
 
-    fn refresh_grid(&mut self, world: &mut World) {
-        if self.needs_grid {
+    /// A step with sub-cycled groups: the main bodies kick and drift over Δt; each group then takes its k
+    /// sub-steps to t_{n+1} under the forces the main stages left on its bodies; the main stages then
+    /// evaluate at t_{n+1} (with the groups' bodies there too), which sets the held forces for the next step.
+    fn step_grouped(&mut self, world: &mut World, dt: f64) -> Result<(), SimError> {
+        let main = self.main_bodies(world);
+        let ctx0 = StepCtx { time: world.time, dt, step: world.step };
+        let t0 = Instant::now();
+        kick(world, 0.5 * dt, Some(&main));
+        self.timings.integrate += t0.elapsed();
+        self.run_hook(world, &ctx0, Hook::BeforeDrift, Some(usize::MAX))?;
+        let t0 = Instant::now();
+        drift(world, dt, Some(&main));
+        self.timings.integrate += t0.elapsed();
+        let (t_start, t_end) = (world.time, world.time + dt);
+        for g in 0..self.groups.len() {
+            world.time = t_start;
+            self.substeps(world, g, dt, t_end)?;
+        }
+        world.time = t_end;
+        let ctx = StepCtx { time: t_end, dt, step: world.step };
+        self.run_hook(world, &ctx, Hook::AfterDrift, Some(usize::MAX))?;
+        self.refresh_grid(world);
+        self.outer_forces(world, &ctx)?;
+        let t0 = Instant::now();
+        kick(world, 0.5 * dt, Some(&main));
+        self.timings.integrate += t0.elapsed();
+        self.run_hook(world, &ctx, Hook::AfterKick, Some(usize::MAX))?;
+        world.step += 1;
+        self.outer_report.record(dt, 1);
+        check_finite(world)
+    }
+
+    /// Group `g`'s sub-steps from world.time to `t_end` (the outer step `dt` cut into k equal ones).
+    fn substeps(&mut self, world: &mut World, g: usize, dt: f64, t_end: f64) -> Result<(), SimError> {
+        let limit = self.limit_of(world, self.groups[g].stages.clone().into_iter());
+        let courant = self.groups[g].spec.courant;
+        let k = match &limit {
+            Some(l) if l.dt.is_finite() && l.dt > 0.0 => (dt / (courant * l.dt) - 1e-9).ceil().max(1.0),
+            Some(l) => {
+                return Err(SimError::TimeStep { time: world.time, dt: l.dt, min: 0.0, reason: l.reason.clone() });
+            }
+            None => 1.0,
+        };
+        let (n, h) = (k as u64, dt / k);
+        let mask = self.group_mask(world, g);
+        for j in 0..n {
+            let t0 = Instant::now();
+            kick(world, 0.5 * h, Some(&mask));
+            self.timings.integrate += t0.elapsed();
+            let ctx0 = StepCtx { time: world.time, dt: h, step: world.step };
+            self.run_hook(world, &ctx0, Hook::BeforeDrift, Some(g))?;
+            let t0 = Instant::now();
+            drift(world, h, Some(&mask));
+            world.time = if j + 1 == n { t_end } else { world.time + h };
+            self.timings.integrate += t0.elapsed();
+            let ctx = StepCtx { time: world.time, dt: h, step: world.step };
+            self.run_hook(world, &ctx, Hook::AfterDrift, Some(g))?;
+            self.group_forces(world, g, &ctx)?;
+            let t0 = Instant::now();
+            kick(world, 0.5 * h, Some(&mask));
+            self.timings.integrate += t0.elapsed();
+            self.run_hook(world, &ctx, Hook::AfterKick, Some(g))?;
+        }
+        let r = &mut self.groups[g].report;
+        r.record(h, n);
+        r.reason = limit.map(|l| l.reason).unwrap_or_else(|| "no limit (one sub-step)".into());
+        Ok(())
+    }
+
+    /// Which bodies the main step integrates (those of no sub-cycled group).
+    fn main_bodies(&self, world: &World) -> Vec<bool> {
+        let mut m = vec![true; world.bodies.len()];
+        for g in &self.groups {
+            for &b in &g.spec.bodies {
+                m[b] = false;
+            }
+        }
+        m
+    }
+
+    fn group_mask(&self, world: &World, g: usize) -> Vec<bool> {
+        let mut m = vec![false; world.bodies.len()];
+        for &b in &self.groups[g].spec.bodies {
+            m[b] = true;
+        }
+        m
+    }
+
+    /// Group `g`'s own forces: its stages alone from zero, kept as its internal part; the bodies'
+    /// accelerations are that plus the held forces of the main stages.
+    fn group_forces(&mut self, world: &mut World, g: usize, ctx: &StepCtx) -> Result<(), SimError> {
+        let bodies = self.groups[g].spec.bodies.clone();
+        for &b in &bodies {
+            clear_forces(&mut world.bodies[b]);
+        }
+        self.evaluate_forces(world, ctx, Some(g))?;
+        let group = &mut self.groups[g];
+        for (k, &b) in bodies.iter().enumerate() {
+            let a = &mut world.bodies[b].particles.acceleration;
+            group.internal[k].clone_from(a);
+            if group.held[k].len() == a.len() {
+                a.par_iter_mut().zip(group.held[k].par_iter()).with_min_len(4096).for_each(|(a, f)| *a += f);
+            }
+        }
+        Ok(())
+    }
+
+    /// The main stages' forces at t_{n+1}: what they put on a group's bodies is held for its next sub-steps;
+    /// those bodies' accelerations become their group's internal part plus the new held part.
+    fn outer_forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
+        for b in world.bodies.iter_mut() {
+            b.particles.acceleration.par_iter_mut().with_min_len(4096).for_each(|a| *a = Vec3::zeros());
+        }
+        let main = self.main_bodies(world);
+        for (b, body) in world.bodies.iter_mut().enumerate() {
+            if main[b] {
+                for c in body.components.iter_mut() {
+                    c.clear_accumulators();
+                }
+            }
+        }
+        self.evaluate_stages(world, ctx, Some(usize::MAX))?;
+        for group in &mut self.groups {
+            for (k, &b) in group.spec.bodies.iter().enumerate() {
+                let a = &mut world.bodies[b].particles.acceleration;
+                group.held[k].clone_from(a);
+                if group.internal[k].len() == a.len() {
+                    a.par_iter_mut().zip(group.internal[k].par_iter()).with_min_len(4096).for_each(|(a, f)| *a += f);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Runs one hook of the stages of `group` (None: every stage; `usize::MAX`: the main step's stages).
+    fn run_hook(&mut self, world: &mut World, ctx: &StepCtx, hook: Hook, group: Option<usize>) -> Result<(), SimError> {
+        for k in self.members(group) {
             let t = Instant::now();
-            world.update_grid();
+            let s = &mut self.stages[k];
+            match hook {
+                Hook::BeforeDrift => s.before_drift(world, ctx)?,
+                Hook::AfterDrift => s.after_drift(world, ctx)?,
+                Hook::AfterKick => s.after_kick(world, ctx)?,
+            }
+            self.timings.stages[k].1 += t.elapsed();
+        }
+        Ok(())
+    }
+
+    /// Indices of the stages of `group` (see [`Schedule::run_hook`]), in schedule order.
+    fn members(&self, group: Option<usize>) -> Vec<usize> {
+        match group {
+            None => (0..self.stages.len()).collect(),
+            Some(usize::MAX) => (0..self.stages.len()).filter(|&k| self.outer[k]).collect(),
+            Some(g) => self.groups[g].stages.clone(),
+        }
+    }
+
+    fn refresh_grid(&mut self, world: &mut World) {
+        if !world.neighbourhoods.is_empty() {
+            let t = Instant::now();
+            world.update_neighbourhoods();
             self.timings.grid += t.elapsed();
         }
     }
 
-    fn evaluate_forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
-        for b in &mut world.bodies {
-            b.particles.acceleration.par_iter_mut().for_each(|a| *a = crate::Vec3::zeros());
+    /// Zeroes every body's accelerations (None) and runs the force hooks of `group`.
+    fn evaluate_forces(&mut self, world: &mut World, ctx: &StepCtx, group: Option<usize>) -> Result<(), SimError> {
+        if group.is_none() {
+            for b in &mut world.bodies {
+                clear_forces(b);
+            }
         }
-        for (k, s) in self.stages.iter_mut().enumerate() {
+        self.evaluate_stages(world, ctx, group)
+    }
+
+    fn evaluate_stages(&mut self, world: &mut World, ctx: &StepCtx, group: Option<usize>) -> Result<(), SimError> {
+        for k in self.members(group) {
             let t = Instant::now();
-            s.forces(world, ctx)?;
+            self.stages[k].forces(world, ctx)?;
             self.timings.stages[k].1 += t.elapsed();
         }
         Ok(())
@@ -207,24 +529,42 @@ impl Schedule {
     }
 }
 
-fn kick(world: &mut World, h: f64) {
-    for b in world.bodies.iter_mut().filter(|b| !b.fixed) {
+#[derive(Clone, Copy)]
+enum Hook {
+    BeforeDrift,
+    AfterDrift,
+    AfterKick,
+}
+
+/// Zeroes a body's accelerations and its components' accumulators, before a force pass.
+fn clear_forces(b: &mut crate::world::Body) {
+    b.particles.acceleration.par_iter_mut().for_each(|a| *a = Vec3::zeros());
+    for c in b.components.iter_mut() {
+        c.clear_accumulators();
+    }
+}
+
+/// v += a h for every moving body (of those `only` marks).
+fn kick(world: &mut World, h: f64, only: Option<&[bool]>) {
+    for (_, b) in world.bodies.iter_mut().enumerate().filter(|(k, b)| !b.fixed && only.is_none_or(|m| m[*k])) {
         let p = &mut b.particles;
         p.velocity.par_iter_mut().zip(p.acceleration.par_iter()).with_min_len(4096).for_each(|(v, a)| *v += a * h);
     }
 }
 
-fn drift(world: &mut World, dt: f64) {
-    for b in world.bodies.iter_mut().filter(|b| !b.fixed) {
+/// x += v dt for every moving body (of those `only` marks).
+fn drift(world: &mut World, dt: f64, only: Option<&[bool]>) {
+    for (_, b) in world.bodies.iter_mut().enumerate().filter(|(k, b)| !b.fixed && only.is_none_or(|m| m[*k])) {
         let p = &mut b.particles;
         p.position.par_iter_mut().zip(p.velocity.par_iter()).with_min_len(4096).for_each(|(x, v)| *x += v * dt);
     }
 }
 
-/// Stops a run on the first non-finite kinematic value, naming body, particle and field.
+/// Stops a run on the first non-finite value of a body (kinematic fields, then each component's), naming
+/// body, particle and field.
 pub fn check_finite(world: &World) -> Result<(), SimError> {
     for b in &world.bodies {
-        if let Some((particle, field)) = b.particles.first_non_finite() {
+        if let Some((particle, field)) = b.first_non_finite() {
             return Err(SimError::NonFinite { time: world.time, body: b.name.clone(), particle, field: field.into() });
         }
     }

@@ -5,14 +5,45 @@
 //! Rules for implementors: inside a hook, parallel loops write only their own particle's entries, and any
 //! sum over particles goes through [`crate::reduce`], so results do not depend on the thread count.
 
-use crate::world::{BodyId, World};
+use crate::world::{BodyId, NeighbourRequest, World};
 
-/// The bodies a stage reads and writes (for the schedule's consistency checks and for users reading a
-/// scene's plan).
+/// The bodies a stage reads and writes. The schedule uses it to put each stage in the right time-step group
+/// (a stage belongs to a sub-cycled group when every body it writes is integrated by that group) and to
+/// refuse a scene whose stages overlap where they must not (see [`Stage::owns`]).
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Access {
     pub reads: Vec<BodyId>,
     pub writes: Vec<BodyId>,
+}
+
+/// Where a stage's hooks run within each hook pass of a step. The schedule orders stages stably by phase
+/// (stages of one phase keep the order they were added in), so a force pass always sees prescribed motion,
+/// then external loads, internal forces, coupling between bodies, and constraints last (which read the
+/// total force: supports record reactions, relaxation maps accelerations through fictitious masses).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Phase {
+    /// Prescribed kinematics (moving walls): every later stage sees the body where it is at t_{n+1}.
+    Motion,
+    /// External loads: gravity, applied forces and pressures, damping.
+    Loads,
+    /// A body's own internal forces (the fluid, a shell's resultants).
+    Internal,
+    /// Forces between bodies of different physics.
+    Coupling,
+    /// Kinematic constraints and what reads the total force (supports, contacts, relaxation, static solves).
+    Constraints,
+}
+
+impl Phase {
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Motion => "motion",
+            Phase::Loads => "loads",
+            Phase::Internal => "internal",
+            Phase::Coupling => "coupling",
+            Phase::Constraints => "constraints",
+        }
+    }
 }
 
 /// Where a step is when a hook runs.
@@ -70,22 +101,32 @@ pub enum SimError {
 
 /// One piece of physics in a step. Every hook has a do-nothing default.
 ///
-/// A step from t_n to t_{n+1} = t_n + Δt, with accelerations a_n already known:
-/// 1. v ← v + a Δt/2, x ← x + v Δt for every moving body (the schedule does this);
-/// 2. [`Stage::after_drift`] in schedule order (position constraints, contacts, work of loads);
-/// 3. the neighbour grid is rebuilt if any stage needs it;
-/// 4. accelerations are zeroed and [`Stage::forces`] accumulates a_{n+1} in schedule order;
-/// 5. v ← v + a Δt/2;
-/// 6. [`Stage::after_kick`] (velocity constraints).
+/// A step from t_n to t_{n+1} = t_n + Δt, with accelerations a_n already known (each pass runs the stages
+/// in schedule order, i.e. by [`Phase`]):
+/// 1. v ← v + a Δt/2 for every moving body (the schedule does this);
+/// 2. [`Stage::before_drift`]: velocity corrections that must act once per step with Δt known
+///    (Lagrange-multiplier contact);
+/// 3. x ← x + v Δt (the schedule);
+/// 4. [`Stage::after_drift`] (position constraints, contacts, work of loads);
+/// 5. the neighbourhoods are rebuilt;
+/// 6. accelerations (and each component's accumulators) are zeroed and [`Stage::forces`] accumulates
+///    a_{n+1};
+/// 7. v ← v + a Δt/2;
+/// 8. [`Stage::after_kick`] (velocity constraints).
 pub trait Stage: Send {
     fn name(&self) -> &str;
+    /// The phase this stage's hooks run in.
+    fn phase(&self) -> Phase;
     fn access(&self) -> Access;
-    /// Whether this stage reads the scene's neighbour grid (which then is built and kept fresh).
-    fn needs_neighbours(&self) -> bool {
-        false
+    /// Fields this stage evolves and no other stage may also evolve, as (body, field name): a fluid stage its
+    /// fluid's density, a shell stage its rotations. Two stages owning one field are refused when the
+    /// schedule is built. Accelerations are not owned: every stage adds to them.
+    fn owns(&self) -> Vec<(BodyId, &'static str)> {
+        Vec::new()
     }
-    /// Bodies whose particles must be in the neighbour grid.
-    fn neighbour_bodies(&self) -> Vec<BodyId> {
+    /// The neighbourhoods this stage reads (built before `init`, rebuilt after every drift); find them with
+    /// [`World::neighbourhood`].
+    fn neighbourhoods(&self) -> Vec<NeighbourRequest> {
         Vec::new()
     }
     /// Once, before the first force evaluation.
@@ -95,6 +136,10 @@ pub trait Stage: Send {
     /// The largest stable step this stage allows at the current state.
     fn stable_dt(&self, _world: &World) -> Option<StepLimit> {
         None
+    }
+    /// After the first half-kick, before the drift: `ctx.dt` is the step being taken and `ctx.time` is t_n.
+    fn before_drift(&mut self, _world: &mut World, _ctx: &StepCtx) -> Result<(), SimError> {
+        Ok(())
     }
     fn after_drift(&mut self, _world: &mut World, _ctx: &StepCtx) -> Result<(), SimError> {
         Ok(())

@@ -1,7 +1,7 @@
 //! A scene's state: its bodies, the shared neighbour grid, and the clock.
 
-use crate::grid::NeighborGrid;
-use crate::particles::{FieldRef, ParticleSet};
+use crate::grid::{GridConfig, GridError, NeighborGrid};
+use crate::particles::{FieldMut, FieldRef, ParticleSet};
 use std::any::Any;
 
 /// Index of a body in [`World::bodies`].
@@ -41,16 +41,76 @@ impl BodyKind {
     }
 }
 
-/// Physics-specific per-body data (a fluid's density, a shell's frames…), owned by the body and reached by
-/// the stages of that physics through a typed downcast.
+/// One physics' per-body data (a fluid's density, a shell's frames…): a typed component of a body, reached by
+/// the stages of that physics through [`Body::get`] / [`Body::get_mut`]. A body holds any number of them, one
+/// per type (a shell that also bounds a fluid holds its shell data and its wall faces).
 pub trait BodyData: Any + Send + Sync + std::fmt::Debug {
     /// The fields to write to output, by name.
     fn fields(&self) -> Vec<(&'static str, FieldRef<'_>)>;
+    /// Every per-particle array (one entry per particle, in particle order), so that [`Body::retain`] and
+    /// [`Body::permute`] keep the component in step with the particles. Data that is not per particle (a
+    /// flag for the whole body) is not listed.
+    fn per_particle(&mut self) -> Vec<FieldMut<'_>>;
+    /// Zeroes what the `forces` hooks accumulate into this component (a shell's angular accelerations), at
+    /// the start of every force evaluation, as the schedule zeroes the particles' accelerations.
+    fn clear_accumulators(&mut self) {}
+    /// Index and name of the first non-finite value of this component, if any (checked after every step
+    /// with the kinematic fields). The default scans the output fields.
+    fn first_non_finite(&self) -> Option<(usize, &'static str)> {
+        self.fields().into_iter().find_map(|(name, f)| f.first_non_finite().map(|i| (i, name)))
+    }
     fn as_any(&self) -> &dyn Any;
     fn as_any_mut(&mut self) -> &mut dyn Any;
 }
 
-/// One body: a named particle set of one kind.
+/// A body's components, at most one of each type, in insertion order (the order of their output fields).
+#[derive(Debug, Default)]
+pub struct Components(Vec<Box<dyn BodyData>>);
+
+impl Components {
+    fn index<T: BodyData>(&self) -> Option<usize> {
+        self.0.iter().position(|c| c.as_any().is::<T>())
+    }
+    pub fn get<T: BodyData>(&self) -> Option<&T> {
+        self.index::<T>().and_then(|k| self.0[k].as_any().downcast_ref())
+    }
+    pub fn get_mut<T: BodyData>(&mut self) -> Option<&mut T> {
+        let k = self.index::<T>()?;
+        self.0[k].as_any_mut().downcast_mut()
+    }
+    /// Adds `c`, replacing a component of the same type.
+    pub fn insert<T: BodyData>(&mut self, c: T) {
+        match self.index::<T>() {
+            Some(k) => self.0[k] = Box::new(c),
+            None => self.0.push(Box::new(c)),
+        }
+    }
+    /// Two different components at once (a split borrow), or `None` if either is missing or A = B.
+    pub fn get2_mut<A: BodyData, B: BodyData>(&mut self) -> Option<(&mut A, &mut B)> {
+        let (ia, ib) = (self.index::<A>()?, self.index::<B>()?);
+        if ia == ib {
+            return None;
+        }
+        let (lo, hi) = self.0.split_at_mut(ia.max(ib));
+        let (first, second) = (&mut lo[ia.min(ib)], &mut hi[0]);
+        if ia < ib {
+            Some((first.as_any_mut().downcast_mut()?, second.as_any_mut().downcast_mut()?))
+        } else {
+            Some((second.as_any_mut().downcast_mut()?, first.as_any_mut().downcast_mut()?))
+        }
+    }
+    pub fn iter(&self) -> impl Iterator<Item = &dyn BodyData> {
+        self.0.iter().map(|c| c.as_ref())
+    }
+    pub fn iter_mut(&mut self) -> impl Iterator<Item = &mut Box<dyn BodyData>> {
+        self.0.iter_mut()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+}
+
+/// One body: a named particle set of one kind, with the components its physics add.
 #[derive(Debug)]
 pub struct Body {
     pub name: String,
@@ -62,33 +122,119 @@ pub struct Body {
     pub smoothing_length: f64,
     /// A fixed body is never moved by the integrator.
     pub fixed: bool,
-    pub data: Option<Box<dyn BodyData>>,
+    pub components: Components,
 }
 
 impl Body {
     pub fn new(name: impl Into<String>, kind: BodyKind, particles: ParticleSet, spacing: f64) -> Self {
-        Self { name: name.into(), kind, particles, spacing, smoothing_length: 1.3 * spacing, fixed: false, data: None }
+        Self {
+            name: name.into(),
+            kind,
+            particles,
+            spacing,
+            smoothing_length: 1.3 * spacing,
+            fixed: false,
+            components: Components::default(),
+        }
     }
 
-    /// Every field of this body (kinematic ones first), by output name.
+    /// Every field of this body (kinematic ones first, then each component's), by output name.
     pub fn fields(&self) -> Vec<(&'static str, FieldRef<'_>)> {
         let mut f = self.particles.fields();
-        if let Some(d) = &self.data {
-            f.extend(d.fields());
+        for c in self.components.iter() {
+            f.extend(c.fields());
         }
         f
     }
 
-    /// Typed access to this body's physics data.
-    pub fn data<T: BodyData>(&self) -> Option<&T> {
-        self.data.as_deref().and_then(|d| d.as_any().downcast_ref())
+    /// Typed access to one of this body's components.
+    pub fn get<T: BodyData>(&self) -> Option<&T> {
+        self.components.get()
     }
-    pub fn data_mut<T: BodyData>(&mut self) -> Option<&mut T> {
-        self.data.as_deref_mut().and_then(|d| d.as_any_mut().downcast_mut())
+    pub fn get_mut<T: BodyData>(&mut self) -> Option<&mut T> {
+        self.components.get_mut()
+    }
+    /// Adds a component (replacing one of the same type).
+    pub fn insert<T: BodyData>(&mut self, c: T) {
+        self.components.insert(c)
+    }
+    /// The particles and one component, borrowed together.
+    pub fn parts_mut<T: BodyData>(&mut self) -> (&mut ParticleSet, Option<&mut T>) {
+        (&mut self.particles, self.components.get_mut())
+    }
+
+    /// Keeps the particles with `keep[i]` (in order) and drops the others, in every field of the particles
+    /// and of every component.
+    pub fn retain(&mut self, keep: &[bool]) {
+        assert_eq!(keep.len(), self.particles.len(), "one flag per particle");
+        for f in self.particles.per_particle() {
+            f.retain(keep);
+        }
+        for c in self.components.iter_mut() {
+            for f in c.per_particle() {
+                f.retain(keep);
+            }
+        }
+    }
+
+    /// Reorders the particles so that new particle k is old particle `order[k]` (a permutation), in every
+    /// field of the particles and of every component.
+    pub fn permute(&mut self, order: &[usize]) {
+        assert_eq!(order.len(), self.particles.len(), "one index per particle");
+        debug_assert!(crate::particles::is_permutation(order), "not a permutation");
+        for f in self.particles.per_particle() {
+            f.permute(order);
+        }
+        for c in self.components.iter_mut() {
+            for f in c.per_particle() {
+                f.permute(order);
+            }
+        }
+    }
+
+    /// Index and name of the first non-finite value in the kinematic fields, then in each component.
+    pub fn first_non_finite(&self) -> Option<(usize, &'static str)> {
+        self.particles.first_non_finite().or_else(|| self.components.iter().find_map(|c| c.first_non_finite()))
     }
 }
 
-/// Everything that evolves: bodies, the neighbour grid they share, time and step count.
+/// A stage's request for neighbours: the bodies whose particles must find each other, in the order the
+/// stage will index them, and the search radius it needs (its widest kernel support over these bodies).
+#[derive(Clone, Debug, PartialEq)]
+pub struct NeighbourRequest {
+    pub bodies: Vec<BodyId>,
+    pub radius: f64,
+}
+
+/// One neighbourhood: a cell grid over a list of bodies, numbered globally in the order of `bodies` (body k's
+/// particles are the grid indices `range(bodies[k])`). Built for the stages that asked for exactly these
+/// bodies, refreshed by the schedule after every drift, read by any stage.
+#[derive(Debug)]
+pub struct Neighbourhood {
+    bodies: Vec<BodyId>,
+    pub grid: NeighborGrid,
+}
+
+impl Neighbourhood {
+    pub fn bodies(&self) -> &[BodyId] {
+        &self.bodies
+    }
+    /// The grid indices of `body`'s particles (empty if the body is not in this neighbourhood).
+    pub fn range(&self, body: BodyId) -> std::ops::Range<usize> {
+        match self.bodies.iter().position(|&b| b == body) {
+            Some(k) => {
+                let off = self.grid.body_offsets();
+                off[k]..off[k + 1]
+            }
+            None => 0..0,
+        }
+    }
+}
+
+/// Index of a neighbourhood in [`World::neighbourhoods`].
+pub type NeighbourhoodId = usize;
+
+/// Everything that evolves: bodies, the neighbourhoods their stages share, time and step count.
 #[derive(Debug)]
 pub struct World {
     /// 2 or 3.
@@ -96,15 +242,14 @@ pub struct World {
     pub time: f64,
     pub step: u64,
     pub bodies: Vec<Body>,
-    /// The scene's one neighbour structure, present only if some stage needs neighbours; it indexes the
-    /// bodies listed in `grid_bodies`, in that order.
-    pub grid: Option<NeighborGrid>,
-    pub grid_bodies: Vec<BodyId>,
+    /// The neighbour grids the scheduled stages asked for, one per distinct body list (the widest radius
+    /// asked for it); none in a scene whose stages need no neighbours.
+    pub neighbourhoods: Vec<Neighbourhood>,
 }
 
 impl World {
     pub fn new(dim: usize) -> Self {
-        Self { dim, time: 0.0, step: 0, bodies: Vec::new(), grid: None, grid_bodies: Vec::new() }
+        Self { dim, time: 0.0, step: 0, bodies: Vec::new(), neighbourhoods: Vec::new() }
     }
 
     pub fn body_id(&self, name: &str) -> Option<BodyId> {
@@ -116,13 +261,48 @@ impl World {
         self.bodies.iter().map(|b| b.particles.len()).sum()
     }
 
-    /// Rebuild the neighbour grid from the current positions of its bodies.
-    pub fn update_grid(&mut self) {
-        if let Some(grid) = &mut self.grid {
-            let slices: Vec<&[crate::Vec3]> =
-                self.grid_bodies.iter().map(|&b| self.bodies[b].particles.position.as_slice()).collect();
-            grid.update(&slices);
+    /// The neighbourhood over exactly `bodies` (in that order), if one was built.
+    pub fn neighbourhood(&self, bodies: &[BodyId]) -> Option<NeighbourhoodId> {
+        self.neighbourhoods.iter().position(|n| n.bodies == bodies)
+    }
+
+    /// Adds (or widens) the neighbourhood over `request.bodies`, built from the current positions.
+    pub fn request_neighbours(&mut self, request: &NeighbourRequest) -> Result<NeighbourhoodId, GridError> {
+        let existing = self.neighbourhood(&request.bodies);
+        if let Some(k) = existing {
+            if self.neighbourhoods[k].grid.radius() >= request.radius {
+                return Ok(k);
+            }
         }
+        let config = GridConfig { radius: request.radius, dim: self.dim, domain: None, periodic: [false; 3] };
+        let n = Neighbourhood { bodies: request.bodies.clone(), grid: NeighborGrid::new(config)? };
+        let k = match existing {
+            // widened in place: an id handed out before stays valid
+            Some(k) => {
+                self.neighbourhoods[k] = n;
+                k
+            }
+            None => {
+                self.neighbourhoods.push(n);
+                self.neighbourhoods.len() - 1
+            }
+        };
+        self.update_neighbourhood(k);
+        Ok(k)
+    }
+
+    /// Rebuilds every neighbourhood from the current positions of its bodies.
+    pub fn update_neighbourhoods(&mut self) {
+        for k in 0..self.neighbourhoods.len() {
+            self.update_neighbourhood(k);
+        }
+    }
+
+    fn update_neighbourhood(&mut self, k: usize) {
+        let n = &mut self.neighbourhoods[k];
+        let slices: Vec<&[crate::Vec3]> =
+            n.bodies.iter().map(|&b| self.bodies[b].particles.position.as_slice()).collect();
+        n.grid.update(&slices);
     }
 
     /// Kinetic energy of all bodies.

@@ -57,10 +57,10 @@ use rayon::prelude::*;
 use sph_core::correction::MomentMatrix;
 use sph_core::grid::{Aabb, NeighborGrid};
 use sph_core::kernel::{Kernel, ScaledKernel};
-use sph_core::particles::FieldRef;
+use sph_core::particles::{FieldMut, FieldRef};
 use sph_core::reduce;
-use sph_core::stage::{Access, EnergyShare, SimError, Stage, StepCtx, StepLimit};
-use sph_core::world::{BodyData, BodyId, World};
+use sph_core::stage::{Access, EnergyShare, Phase, SimError, Stage, StepCtx, StepLimit};
+use sph_core::world::{BodyData, BodyId, NeighbourRequest, NeighbourhoodId, World};
 use sph_core::{Mat3, Vec3};
 use std::any::Any;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -89,6 +89,14 @@ impl BodyData for FluidData {
             ("pressure", FieldRef::Scalar(&self.pressure)),
             ("density_rate", FieldRef::Scalar(&self.density_rate)),
             ("id", FieldRef::Int(&self.id)),
+        ]
+    }
+    fn per_particle(&mut self) -> Vec<FieldMut<'_>> {
+        vec![
+            FieldMut::Scalar(&mut self.density),
+            FieldMut::Scalar(&mut self.pressure),
+            FieldMut::Scalar(&mut self.density_rate),
+            FieldMut::Int(&mut self.id),
         ]
     }
     fn as_any(&self) -> &dyn Any {
@@ -129,6 +137,13 @@ impl BodyData for WallData {
             ("normal", FieldRef::Vector(&self.normal)),
             ("depth", FieldRef::Scalar(&self.depth)),
             ("pressure", FieldRef::Scalar(&self.pressure)),
+        ]
+    }
+    fn per_particle(&mut self) -> Vec<FieldMut<'_>> {
+        vec![
+            FieldMut::Vector(&mut self.normal),
+            FieldMut::Scalar(&mut self.depth),
+            FieldMut::Scalar(&mut self.pressure),
         ]
     }
     fn as_any(&self) -> &dyn Any {
@@ -292,6 +307,8 @@ pub struct FluidStage {
     gather_m: Vec<Gather>,
     /// Per wall particle: has it a fluid neighbour this step (set by the continuity sweep).
     wet: Vec<AtomicBool>,
+    /// The grid over the fluid and its walls (see [`Stage::neighbourhoods`]).
+    neighbourhood: NeighbourhoodId,
     name: String,
 }
 
@@ -324,6 +341,7 @@ impl FluidStage {
             gather_c: Vec::new(),
             gather_m: Vec::new(),
             wet: Vec::new(),
+            neighbourhood: 0,
             name,
         }
     }
@@ -335,6 +353,13 @@ impl FluidStage {
     pub fn with_moving_walls(mut self, moving: bool) -> Self {
         self.moving_walls = moving;
         self
+    }
+
+    /// The bodies of the stage's neighbour grid, in grid order: the fluid, then its walls.
+    fn grid_bodies(&self) -> Vec<BodyId> {
+        let mut b = vec![self.fluid];
+        b.extend(&self.walls);
+        b
     }
 
     /// Every wall particle's velocity, in the stage's wall order.
@@ -365,7 +390,7 @@ impl FluidStage {
     }
 
     fn data<'w>(&self, world: &'w World) -> &'w FluidData {
-        world.bodies[self.fluid].data::<FluidData>().expect("fluid body carries FluidData")
+        world.bodies[self.fluid].get::<FluidData>().expect("fluid body carries FluidData")
     }
 
     fn remove_outside(&mut self, world: &mut World) {
@@ -381,19 +406,10 @@ impl FluidStage {
         if keep.iter().all(|&k| k) {
             return;
         }
-        let p = &mut body.particles;
+        let p = &body.particles;
         self.outflow_mass += reduce::sum(keep.len(), |i| if keep[i] { 0.0 } else { p.mass[i] });
         self.outflow_count += keep.iter().filter(|&&k| !k).count() as u64;
-        retain(&mut p.position, &keep);
-        retain(&mut p.velocity, &keep);
-        retain(&mut p.acceleration, &keep);
-        retain(&mut p.mass, &keep);
-        retain(&mut p.volume, &keep);
-        let d = body.data_mut::<FluidData>().expect("fluid data");
-        retain(&mut d.density, &keep);
-        retain(&mut d.pressure, &keep);
-        retain(&mut d.density_rate, &keep);
-        retain(&mut d.id, &keep);
+        body.retain(&keep);
     }
 
     #[inline]
@@ -405,30 +421,24 @@ impl FluidStage {
     }
 }
 
-fn retain<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {
-    let mut k = 0;
-    v.retain(|_| {
-        k += 1;
-        keep[k - 1]
-    });
-}
-
 impl Stage for FluidStage {
     fn name(&self) -> &str {
         &self.name
+    }
+    fn phase(&self) -> Phase {
+        Phase::Internal
     }
     fn access(&self) -> Access {
         let mut bodies = vec![self.fluid];
         bodies.extend(&self.walls);
         Access { reads: bodies.clone(), writes: bodies }
     }
-    fn needs_neighbours(&self) -> bool {
-        true
+    fn owns(&self) -> Vec<(BodyId, &'static str)> {
+        vec![(self.fluid, "density")]
     }
-    fn neighbour_bodies(&self) -> Vec<BodyId> {
-        let mut b = vec![self.fluid];
-        b.extend(&self.walls);
-        b
+    /// The fluid and its walls in one grid, the fluid first: the sweeps tell a wall neighbour by its index.
+    fn neighbourhoods(&self) -> Vec<NeighbourRequest> {
+        vec![NeighbourRequest { bodies: self.grid_bodies(), radius: self.kernel.radius(self.h) }]
     }
 
     fn init(&mut self, world: &mut World) -> Result<(), SimError> {
@@ -441,7 +451,7 @@ impl Stage for FluidStage {
             let b = &world.bodies[w];
             let m = b.particles.len();
             // a wall without faces: zero normals (no mirror, no contact, no wall function there)
-            let (normal, depth, mirror) = match b.data::<WallData>() {
+            let (normal, depth, mirror) = match b.get::<WallData>() {
                 Some(d) => (d.normal.clone(), d.depth.clone(), d.mirror),
                 None => (vec![Vec3::zeros(); m], vec![0.0; m], false),
             };
@@ -455,16 +465,13 @@ impl Stage for FluidStage {
         self.wet = (0..n).map(|_| AtomicBool::new(false)).collect();
         self.wall_p = vec![0.0; n];
         self.wall_rho = vec![self.params.eos.rho0; n];
-        let order = world.grid_bodies.clone();
-        if order.first() != Some(&self.fluid) || order[1..] != self.walls[..] {
-            return Err(SimError::Stage {
-                stage: self.name.clone(),
-                time: world.time,
-                body: None,
-                particle: None,
-                message: "the neighbour grid must index the fluid body first, then its walls".into(),
-            });
-        }
+        self.neighbourhood = world.neighbourhood(&self.grid_bodies()).ok_or_else(|| SimError::Stage {
+            stage: self.name.clone(),
+            time: world.time,
+            body: None,
+            particle: None,
+            message: "the neighbourhood of the fluid and its walls was not built".into(),
+        })?;
         Ok(())
     }
 
@@ -501,8 +508,9 @@ impl Stage for FluidStage {
 
     fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
         let w: &World = world;
-        let grid = w.grid.as_ref().expect("the fluid stage needs the neighbour grid");
-        let nf = grid.body_offsets()[1];
+        let nb = &w.neighbourhoods[self.neighbourhood];
+        let grid = &nb.grid;
+        let nf = nb.range(self.fluid).end;
         let fl = &w.bodies[self.fluid].particles;
         let data = self.data(w);
         let eos = self.params.eos;
@@ -841,7 +849,7 @@ impl Stage for FluidStage {
         let mut first = 0;
         for &wb in &self.walls {
             let n = world.bodies[wb].particles.len();
-            if let Some(d) = world.bodies[wb].data_mut::<WallData>() {
+            if let Some(d) = world.bodies[wb].get_mut::<WallData>() {
                 d.pressure.copy_from_slice(&self.wall_p[first..first + n]);
             }
             first += n;
@@ -854,7 +862,7 @@ impl Stage for FluidStage {
         }
         let body = &mut world.bodies[self.fluid];
         body.particles.acceleration.par_iter_mut().zip(out.par_iter()).for_each(|(a, o)| *a += o.0);
-        let d = body.data_mut::<FluidData>().expect("fluid data");
+        let d = body.get_mut::<FluidData>().expect("fluid data");
         d.density = rho;
         d.density_rate = rate;
         d.pressure = pressure;
@@ -888,7 +896,6 @@ impl Stage for FluidStage {
 mod tests {
     use super::*;
     use crate::eos::EosKind;
-    use sph_core::grid::{GridConfig, NeighborGrid};
     use sph_core::kernel::KernelKind;
     use sph_core::particles::ParticleSet;
     use sph_core::world::{Body, BodyKind};
@@ -922,19 +929,14 @@ mod tests {
             *r = rho0 * (1.0 + 0.01 * (0.9 * k as f64).cos());
         }
         let volumes: Vec<f64> = data.density.iter().zip(&f.particles.mass).map(|(r, m)| m / r).collect();
-        f.data = Some(Box::new(data));
+        f.insert(data);
         let mut wb = Body::new("tank", BodyKind::Wall, ParticleSet::new(wall, dx * dx, rho0), dx);
         wb.fixed = true;
         world.bodies.push(f);
         world.bodies.push(wb);
         let h = 1.3 * dx;
         let kernel = Kernel::new(KernelKind::WendlandC2, 2);
-        world.grid = Some(
-            NeighborGrid::new(GridConfig { radius: kernel.radius(h), dim: 2, domain: None, periodic: [false; 3] })
-                .unwrap(),
-        );
-        world.grid_bodies = vec![0, 1];
-        world.update_grid();
+        world.request_neighbours(&NeighbourRequest { bodies: vec![0, 1], radius: kernel.radius(h) }).unwrap();
         let params = FluidParams {
             eos: Eos { kind: EosKind::Tait { gamma: 7.0 }, rho0, c0: 20.0, background: 0.0 },
             tension: Tension::Cutoff { p_min: 0.0 },
@@ -958,8 +960,8 @@ mod tests {
     #[test]
     fn corrected_gradient_of_a_linear_field_is_exact_at_the_free_surface_and_the_wall() {
         let (world, stage, h, volumes) = block_on_a_wall();
-        let grid = world.grid.as_ref().unwrap();
-        let nf = grid.body_offsets()[1];
+        let grid = &world.neighbourhoods[0].grid;
+        let nf = world.neighbourhoods[0].range(0).end;
         let a = Vec3::new(1.7, -0.4, 0.0);
         let f = |x: &Vec3| a.dot(x) + 0.9;
         let l = stage.correction_matrices();
@@ -989,7 +991,7 @@ mod tests {
         // a splash droplet far above the block: no neighbour at all
         let b = &mut world.bodies[0];
         b.particles.position[59] = Vec3::new(0.25, 2.0, 0.0);
-        world.update_grid();
+        world.update_neighbourhoods();
         stage.forces(&mut world, &StepCtx { time: 0.0, dt: 1e-5, step: 1 }).unwrap();
         assert_eq!(stage.correction_fallbacks(), 1);
         assert_eq!(stage.correction_matrices()[59], Mat3::identity());

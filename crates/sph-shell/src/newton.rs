@@ -20,7 +20,7 @@
 use crate::shell::{
     orthonormalise, rodrigues, tangent_frame, ShellData, ShellError, ShellParams, ShellStage, ShellSupport,
 };
-use sph_core::stage::{Access, EnergyShare, SimError, Stage, StepCtx};
+use sph_core::stage::{Access, EnergyShare, Phase, SimError, Stage, StepCtx};
 use sph_core::world::{BodyId, World};
 use sph_core::{reduce, Mat3, Vec3};
 
@@ -211,7 +211,7 @@ impl ShellNewton {
     /// The generalised forces on `dofs` from the accelerations: m a·e and I α·e.
     fn generalised(world: &World, body: BodyId, dofs: &[Dof]) -> Vec<f64> {
         let b = &world.bodies[body];
-        let d = b.data::<ShellData>().expect("shell data");
+        let d = b.get::<ShellData>().expect("shell data");
         dofs.iter()
             .map(|f| {
                 let i = f.particle as usize;
@@ -228,7 +228,7 @@ impl ShellNewton {
     fn internal(&mut self, world: &mut World, dofs: &[Dof]) -> (Vec<f64>, f64) {
         let b = &mut world.bodies[self.body];
         b.particles.acceleration.iter_mut().for_each(|a| *a = Vec3::zeros());
-        let d = b.data_mut::<ShellData>().expect("shell data");
+        let d = b.get_mut::<ShellData>().expect("shell data");
         d.angular_acceleration.iter_mut().for_each(|a| *a = Vec3::zeros());
         self.probe.evaluate(world, 0.0);
         (Self::generalised(world, self.body, dofs), self.probe.strain_energies().iter().sum())
@@ -239,7 +239,7 @@ impl ShellNewton {
         let i = dof.particle as usize;
         let b = &mut world.bodies[body];
         if dof.rotation {
-            let d = b.data_mut::<ShellData>().expect("shell data");
+            let d = b.get_mut::<ShellData>().expect("shell data");
             d.rotation[i] = rodrigues(&(dof.dir * s)) * d.rotation[i];
             d.director[i] = d.rotation[i] * d.normal0[i];
         } else {
@@ -262,7 +262,7 @@ impl ShellNewton {
             }
         }
         let x = &b.particles.position;
-        let d = b.data.as_deref_mut().and_then(|d| d.as_any_mut().downcast_mut::<ShellData>()).expect("shell data");
+        let d = b.components.get_mut::<ShellData>().expect("shell data");
         for i in 0..n {
             if theta[i] != Vec3::zeros() {
                 d.rotation[i] = rodrigues(&theta[i]) * d.rotation[i];
@@ -285,7 +285,7 @@ impl ShellNewton {
         for (j, dof) in dofs.iter().enumerate() {
             let i = dof.particle as usize;
             let b = &world.bodies[self.body];
-            let d = b.data::<ShellData>().expect("shell data");
+            let d = b.get::<ShellData>().expect("shell data");
             let saved = (b.particles.position[i], d.rotation[i], d.director[i]);
             let eps = if dof.rotation { FD_STEP } else { FD_STEP * spacing };
             Self::perturb(world, self.body, dof, eps);
@@ -330,13 +330,13 @@ impl ShellNewton {
         let (f0, u0) = self.internal(world, dofs);
         let work: f64 = reduce::sum(dofs.len(), |k| (r[k] - f0[k]) * delta[k]);
         let b = &world.bodies[self.body];
-        let d = b.data::<ShellData>().expect("shell data");
+        let d = b.get::<ShellData>().expect("shell data");
         let saved = (b.particles.position.clone(), d.rotation.clone(), d.director.clone(), d.displacement.clone());
         Self::apply(world, self.body, dofs, delta);
         let (_, u1) = self.internal(world, dofs);
         let b = &mut world.bodies[self.body];
         b.particles.position = saved.0;
-        let d = b.data_mut::<ShellData>().expect("shell data");
+        let d = b.get_mut::<ShellData>().expect("shell data");
         (d.rotation, d.director, d.displacement) = (saved.1, saved.2, saved.3);
         (work, work - (u1 - u0))
     }
@@ -362,7 +362,7 @@ impl ShellNewton {
             delta.iter_mut().for_each(|v| *v *= scale);
         }
         let (work, dissipated) = self.work(world, dofs, r, &delta);
-        let d = world.bodies[self.body].data::<ShellData>().expect("shell data");
+        let d = world.bodies[self.body].get::<ShellData>().expect("shell data");
         let dx2 = reduce::sum(dofs.len(), |k| if dofs[k].rotation { 0.0 } else { delta[k] * delta[k] });
         let mut u = d.displacement.clone();
         for (f, &v) in dofs.iter().zip(&delta) {
@@ -394,18 +394,18 @@ impl ShellNewton {
     /// minus internal, per particle) held fixed, updates applied at once.
     fn solve_level(&mut self, world: &mut World, time: f64) -> Result<(), SimError> {
         let all = {
-            let d = world.bodies[self.body].data::<ShellData>().expect("shell data");
+            let d = world.bodies[self.body].get::<ShellData>().expect("shell data");
             self.dofs(d)
         };
         let (acc, ang) = {
             let b = &world.bodies[self.body];
-            let d = b.data::<ShellData>().expect("shell data");
+            let d = b.get::<ShellData>().expect("shell data");
             (b.particles.acceleration.clone(), d.angular_acceleration.clone())
         };
         self.internal(world, &all);
         let (ext_f, ext_m): (Vec<Vec3>, Vec<Vec3>) = {
             let b = &world.bodies[self.body];
-            let d = b.data::<ShellData>().expect("shell data");
+            let d = b.get::<ShellData>().expect("shell data");
             let p = &b.particles;
             (0..p.len())
                 .map(|i| {
@@ -418,7 +418,7 @@ impl ShellNewton {
                 return Err(self.too_many(world, time));
             }
             let dofs = {
-                let d = world.bodies[self.body].data::<ShellData>().expect("shell data");
+                let d = world.bodies[self.body].get::<ShellData>().expect("shell data");
                 self.dofs(d)
             };
             let (fi, _) = self.internal(world, &dofs);
@@ -448,7 +448,7 @@ impl ShellNewton {
     fn restore(&self, world: &mut World, i: usize, saved: (Vec3, Mat3, Vec3)) {
         let b = &mut world.bodies[self.body];
         b.particles.position[i] = saved.0;
-        let d = b.data_mut::<ShellData>().expect("shell data");
+        let d = b.get_mut::<ShellData>().expect("shell data");
         d.rotation[i] = saved.1;
         d.director[i] = saved.2;
     }
@@ -544,6 +544,9 @@ impl Stage for ShellNewton {
     fn name(&self) -> &str {
         &self.name
     }
+    fn phase(&self) -> Phase {
+        Phase::Constraints
+    }
     fn access(&self) -> Access {
         Access { reads: vec![self.body], writes: vec![self.body] }
     }
@@ -557,7 +560,7 @@ impl Stage for ShellNewton {
     }
     fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
         let (dofs, fnorm) = {
-            let d = world.bodies[self.body].data::<ShellData>().expect("shell data");
+            let d = world.bodies[self.body].get::<ShellData>().expect("shell data");
             (self.dofs(d), d.internal_force_norm)
         };
         let r = Self::generalised(world, self.body, &dofs);
@@ -569,7 +572,7 @@ impl Stage for ShellNewton {
         let loaded = ctx.time >= level_time * (1.0 - 1e-12);
         if loaded && !self.converged {
             let b = &world.bodies[self.body];
-            let d = b.data::<ShellData>().expect("shell data");
+            let d = b.get::<ShellData>().expect("shell data");
             let acc = b.particles.acceleration.clone();
             let ang = d.angular_acceleration.clone();
             let thickness = d.thickness.clone();
@@ -588,13 +591,13 @@ impl Stage for ShellNewton {
             }
             let b = &mut world.bodies[self.body];
             b.particles.acceleration = acc;
-            let d = b.data_mut::<ShellData>().expect("shell data");
+            let d = b.get_mut::<ShellData>().expect("shell data");
             (d.angular_acceleration, d.thickness, d.internal_force_norm) = (ang, thickness, fnorm);
         }
         // static: nothing moves but by the updates
         let b = &mut world.bodies[self.body];
         b.particles.acceleration.iter_mut().for_each(|a| *a = Vec3::zeros());
-        let d = b.data_mut::<ShellData>().expect("shell data");
+        let d = b.get_mut::<ShellData>().expect("shell data");
         d.angular_acceleration.iter_mut().for_each(|a| *a = Vec3::zeros());
         Ok(())
     }

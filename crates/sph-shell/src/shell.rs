@@ -33,8 +33,8 @@ use rayon::prelude::*;
 use sph_core::ballistic::{Ramp, Selection};
 use sph_core::grid::{GridConfig, NeighborGrid};
 use sph_core::kernel::{Kernel, KernelKind};
-use sph_core::particles::{FieldRef, ParticleSet};
-use sph_core::stage::{Access, EnergyShare, SimError, Stage, StepCtx, StepLimit};
+use sph_core::particles::{FieldMut, FieldRef, ParticleSet};
+use sph_core::stage::{Access, EnergyShare, Phase, SimError, Stage, StepCtx, StepLimit};
 use sph_core::world::{Body, BodyData, BodyId, BodyKind, World};
 use sph_core::{reduce, Mat3, Vec3};
 use std::any::Any;
@@ -215,6 +215,39 @@ impl BodyData for ShellData {
             ("thickness", FieldRef::Scalar(&self.thickness)),
         ]
     }
+    fn per_particle(&mut self) -> Vec<FieldMut<'_>> {
+        vec![
+            FieldMut::Vector(&mut self.initial_position),
+            FieldMut::Vector(&mut self.displacement),
+            FieldMut::Vector(&mut self.normal0),
+            FieldMut::Vector(&mut self.director),
+            FieldMut::Matrix(&mut self.rotation),
+            FieldMut::Vector(&mut self.angular_velocity),
+            FieldMut::Vector(&mut self.angular_acceleration),
+            FieldMut::Scalar(&mut self.inertia),
+            FieldMut::Scalar(&mut self.area),
+            FieldMut::Scalar(&mut self.thickness),
+        ]
+    }
+    /// The loads' moments and the shell's torques accumulate into the angular accelerations.
+    fn clear_accumulators(&mut self) {
+        self.angular_acceleration.par_iter_mut().for_each(|a| *a = Vec3::zeros());
+    }
+    /// Causes first, as for the kinematic fields: angular acceleration, angular velocity, rotation, then the
+    /// director and thickness that follow from them.
+    fn first_non_finite(&self) -> Option<(usize, &'static str)> {
+        let vec_ok = |v: &Vec3| v.iter().all(|x| x.is_finite());
+        let first = |ok: &dyn Fn(usize) -> bool, n: usize| (0..n).find(|&i| !ok(i));
+        let n = self.thickness.len();
+        let checks: [(&'static str, &dyn Fn(usize) -> bool); 5] = [
+            ("angular_acceleration", &|i| vec_ok(&self.angular_acceleration[i])),
+            ("angular_velocity", &|i| vec_ok(&self.angular_velocity[i])),
+            ("rotation", &|i| self.rotation[i].iter().all(|x| x.is_finite())),
+            ("normal", &|i| vec_ok(&self.director[i])),
+            ("thickness", &|i| self.thickness[i].is_finite()),
+        ];
+        checks.iter().filter_map(|(name, ok)| first(*ok, n).map(|i| (i, *name))).min_by_key(|(i, _)| *i)
+    }
     fn as_any(&self) -> &dyn Any {
         self
     }
@@ -255,7 +288,7 @@ pub fn shell_body(
     };
     let mut body = Body::new(name, BodyKind::Shell, particles, spacing);
     body.smoothing_length = params.smoothing_ratio * spacing;
-    body.data = Some(Box::new(data));
+    body.insert(data);
     Ok(body)
 }
 
@@ -417,7 +450,7 @@ impl ShellStage {
     pub fn new(world: &World, body: BodyId, params: ShellParams) -> Result<Self, ShellError> {
         let b = &world.bodies[body];
         let data =
-            b.data::<ShellData>().ok_or_else(|| ShellError::Invalid(format!("body `{}` is not a shell", b.name)))?;
+            b.get::<ShellData>().ok_or_else(|| ShellError::Invalid(format!("body `{}` is not a shell", b.name)))?;
         let x0 = &data.initial_position;
         let n0 = &data.normal0;
         // stress points: (position, normal, weight)
@@ -581,8 +614,7 @@ impl ShellStage {
         let body = &mut world.bodies[self.body];
         let x = &body.particles.position;
         let v = &body.particles.velocity;
-        let data =
-            body.data.as_deref_mut().and_then(|d| d.as_any_mut().downcast_mut::<ShellData>()).expect("shell data");
+        let data = body.components.get_mut::<ShellData>().expect("shell data");
         let dir = &data.director;
         let omega = &data.angular_velocity;
         let (start, entries, reference, area) = (&self.start, &self.entries, &self.reference, &self.area);
@@ -786,12 +818,15 @@ pub(crate) fn orthonormalise(q: &mut Mat3) {
 }
 
 fn shell_data(world: &mut World, body: BodyId) -> &mut ShellData {
-    world.bodies[body].data_mut::<ShellData>().expect("a shell stage acts on a shell body")
+    world.bodies[body].get_mut::<ShellData>().expect("a shell stage acts on a shell body")
 }
 
 impl Stage for ShellStage {
     fn name(&self) -> &str {
         &self.name
+    }
+    fn phase(&self) -> Phase {
+        Phase::Internal
     }
     fn access(&self) -> Access {
         Access { reads: vec![self.body], writes: vec![self.body] }
@@ -833,7 +868,7 @@ impl Stage for ShellStage {
         let dt = ctx.dt;
         let b = &mut world.bodies[self.body];
         let x = &b.particles.position;
-        let d = b.data.as_deref_mut().and_then(|d| d.as_any_mut().downcast_mut::<ShellData>()).expect("shell data");
+        let d = b.components.get_mut::<ShellData>().expect("shell data");
         let (n0, x0) = (&d.normal0, &d.initial_position);
         let alpha = &d.angular_acceleration;
         d.displacement.par_iter_mut().enumerate().for_each(|(i, u)| *u = x[i] - x0[i]);
@@ -857,7 +892,6 @@ impl Stage for ShellStage {
         Ok(())
     }
     fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
-        shell_data(world, self.body).angular_acceleration.par_iter_mut().for_each(|a| *a = Vec3::zeros());
         self.evaluate(world, ctx.dt);
         Ok(())
     }
@@ -871,7 +905,7 @@ impl Stage for ShellStage {
         Ok(())
     }
     fn energy(&self, world: &World) -> EnergyShare {
-        let d = world.bodies[self.body].data::<ShellData>().expect("shell data");
+        let d = world.bodies[self.body].get::<ShellData>().expect("shell data");
         let w = &d.angular_velocity;
         let kinetic = reduce::sum(w.len(), |i| 0.5 * d.inertia[i] * w[i].norm_squared());
         EnergyShare { kinetic, internal: self.energy.iter().sum(), dissipated: self.dissipated, external_work: 0.0 }
@@ -959,7 +993,7 @@ impl ShellSupport {
                 }
             }
         }
-        let d = b.data_mut::<ShellData>().expect("shell data");
+        let d = b.get_mut::<ShellData>().expect("shell data");
         for &i in &idx {
             for c in 0..3 {
                 if self.rotation[c] {
@@ -982,6 +1016,9 @@ impl Stage for ShellSupport {
     fn name(&self) -> &str {
         &self.name
     }
+    fn phase(&self) -> Phase {
+        Phase::Constraints
+    }
     fn access(&self) -> Access {
         Access { reads: vec![self.body], writes: vec![self.body] }
     }
@@ -996,7 +1033,7 @@ impl Stage for ShellSupport {
         let mut reaction = Vec3::zeros();
         let fs = self.inplane_mass_factor;
         let dir: Vec<Vec3> = {
-            let d = b.data::<ShellData>().expect("shell data");
+            let d = b.get::<ShellData>().expect("shell data");
             idx.iter().map(|&i| d.director[i]).collect()
         };
         // the held particles move at a prescribed rate: what holds them balances the force on them (the
@@ -1010,7 +1047,7 @@ impl Stage for ShellSupport {
                 }
             }
         }
-        let d = b.data_mut::<ShellData>().expect("shell data");
+        let d = b.get_mut::<ShellData>().expect("shell data");
         let mut moment = Vec3::zeros();
         for &i in &idx {
             for c in 0..3 {
@@ -1054,7 +1091,7 @@ pub fn load_weights(
     smoothing_ratio: f64,
 ) -> Result<Vec<(u32, f64)>, ShellError> {
     let b = &world.bodies[body];
-    let d = b.data::<ShellData>().ok_or_else(|| ShellError::Invalid(format!("body `{}` is not a shell", b.name)))?;
+    let d = b.get::<ShellData>().ok_or_else(|| ShellError::Invalid(format!("body `{}` is not a shell", b.name)))?;
     let x0 = &d.initial_position;
     let n = x0.len();
     let idx = selection.indices(n);
@@ -1104,6 +1141,9 @@ impl Stage for ShellPointLoad {
     fn name(&self) -> &str {
         &self.name
     }
+    fn phase(&self) -> Phase {
+        Phase::Loads
+    }
     fn access(&self) -> Access {
         Access { reads: vec![self.body], writes: vec![self.body] }
     }
@@ -1111,7 +1151,7 @@ impl Stage for ShellPointLoad {
         // velocities are v_{n+½} here: work of the load at t_{n+½} over the drift
         let s = self.ramp.factor(ctx.time - 0.5 * ctx.dt);
         let b = &world.bodies[self.body];
-        let d = b.data::<ShellData>().expect("shell data");
+        let d = b.get::<ShellData>().expect("shell data");
         let p: f64 = self
             .weights
             .iter()
@@ -1133,7 +1173,7 @@ impl Stage for ShellPointLoad {
             b.particles.acceleration[j] += self.force * (w * s / b.particles.mass[j]);
         }
         if self.moment != Vec3::zeros() {
-            let d = b.data_mut::<ShellData>().expect("shell data");
+            let d = b.get_mut::<ShellData>().expect("shell data");
             for &(j, w) in &self.weights {
                 let j = j as usize;
                 let dj = d.director[j];
@@ -1185,12 +1225,15 @@ impl Stage for ShellPressure {
     fn name(&self) -> &str {
         &self.name
     }
+    fn phase(&self) -> Phase {
+        Phase::Loads
+    }
     fn access(&self) -> Access {
         Access { reads: vec![self.body], writes: vec![self.body] }
     }
     fn init(&mut self, world: &mut World) -> Result<(), SimError> {
         let b = &world.bodies[self.body];
-        let tris = &b.data::<ShellData>().expect("shell data").triangles;
+        let tris = &b.get::<ShellData>().expect("shell data").triangles;
         let start: Vec<u32> = (0..=tris.len() as u32).map(|t| 3 * t).collect();
         (self.tri_start, self.tri_adj) = transpose(&start, |e| tris[e / 3][e % 3], b.particles.len());
         self.force = vec![Vec3::zeros(); b.particles.len()];
@@ -1200,7 +1243,7 @@ impl Stage for ShellPressure {
     fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
         let p = self.pressure * self.ramp.factor(ctx.time);
         let b = &mut world.bodies[self.body];
-        let tris = &b.data::<ShellData>().expect("shell data").triangles;
+        let tris = &b.get::<ShellData>().expect("shell data").triangles;
         let x = &b.particles.position;
         let (start, adj) = (&self.tri_start, &self.tri_adj);
         // each particle gathers a third of the current area vector of its triangles, in triangle order
@@ -1276,7 +1319,7 @@ impl ShellRelaxation {
     /// Forces from accelerations: m a with the in-plane part of a weighted by the fictitious factor.
     fn kinetic_scaled(&self, world: &World) -> f64 {
         let b = &world.bodies[self.body];
-        let d = b.data::<ShellData>().expect("shell data");
+        let d = b.get::<ShellData>().expect("shell data");
         let p = &b.particles;
         reduce::sum(p.len(), |i| {
             let v = &p.velocity[i];
@@ -1291,6 +1334,9 @@ impl Stage for ShellRelaxation {
     fn name(&self) -> &str {
         &self.name
     }
+    fn phase(&self) -> Phase {
+        Phase::Constraints
+    }
     fn access(&self) -> Access {
         Access { reads: vec![self.body], writes: vec![self.body] }
     }
@@ -1298,7 +1344,7 @@ impl Stage for ShellRelaxation {
         let b = &mut world.bodies[self.body];
         if self.inplane != 1.0 {
             let s = self.inplane;
-            let d = b.data.as_deref().and_then(|d| d.as_any().downcast_ref::<ShellData>()).expect("shell data");
+            let d = b.components.get::<ShellData>().expect("shell data");
             let dir = &d.director;
             b.particles.acceleration.par_iter_mut().enumerate().for_each(|(i, a)| {
                 let an = dir[i] * a.dot(&dir[i]);
@@ -1308,7 +1354,7 @@ impl Stage for ShellRelaxation {
         if let Relaxation::Viscous(c) = self.kind {
             let p = &mut b.particles;
             p.acceleration.par_iter_mut().zip(p.velocity.par_iter()).for_each(|(a, v)| *a -= v * c);
-            let d = b.data_mut::<ShellData>().expect("shell data");
+            let d = b.get_mut::<ShellData>().expect("shell data");
             let w = &d.angular_velocity;
             d.angular_acceleration.par_iter_mut().zip(w.par_iter()).for_each(|(a, w)| *a -= w * c);
         }
@@ -1324,7 +1370,7 @@ impl Stage for ShellRelaxation {
     fn after_kick(&mut self, world: &mut World, _ctx: &StepCtx) -> Result<(), SimError> {
         // the residual over the free components: the supports have zeroed the held ones
         let b = &world.bodies[self.body];
-        let d = b.data::<ShellData>().expect("shell data");
+        let d = b.get::<ShellData>().expect("shell data");
         let p = &b.particles;
         let r2 = reduce::sum(p.len(), |i| {
             fictitious_force(&p.acceleration[i], &d.director[i], p.mass[i], self.inplane).norm_squared()
@@ -1340,7 +1386,7 @@ impl Stage for ShellRelaxation {
             self.resets += 1;
             let b = &mut world.bodies[self.body];
             b.particles.velocity.par_iter_mut().for_each(|v| *v = Vec3::zeros());
-            let d = b.data_mut::<ShellData>().expect("shell data");
+            let d = b.get_mut::<ShellData>().expect("shell data");
             d.angular_velocity.par_iter_mut().for_each(|w| *w = Vec3::zeros());
             self.previous = 0.0;
         } else {
@@ -1351,7 +1397,7 @@ impl Stage for ShellRelaxation {
     fn energy(&self, world: &World) -> EnergyShare {
         // the fictitious in-plane mass carries kinetic energy beyond the physical ½ m v² the schedule counts
         let b = &world.bodies[self.body];
-        let d = b.data::<ShellData>().expect("shell data");
+        let d = b.get::<ShellData>().expect("shell data");
         let p = &b.particles;
         let extra = (self.inplane - 1.0)
             * reduce::sum(p.len(), |i| {
@@ -1396,7 +1442,7 @@ mod tests {
         }
         stage.forces(world, &StepCtx { time: 0.0, dt: 0.0, step: 0 }).unwrap();
         let b = &world.bodies[0];
-        let d = b.data::<ShellData>().unwrap();
+        let d = b.get::<ShellData>().unwrap();
         let f = (0..b.particles.len()).map(|i| b.particles.acceleration[i] * b.particles.mass[i]).collect();
         let m = (0..b.particles.len()).map(|i| d.angular_acceleration[i] * d.inertia[i]).collect();
         (stage.energy.iter().sum(), f, m)
@@ -1404,7 +1450,7 @@ mod tests {
 
     fn deform(world: &mut World, s: f64) {
         let b = &mut world.bodies[0];
-        let d = b.data.as_deref_mut().and_then(|d| d.as_any_mut().downcast_mut::<ShellData>()).unwrap();
+        let d = b.components.get_mut::<ShellData>().unwrap();
         for i in 0..b.particles.len() {
             let x = d.initial_position[i];
             b.particles.position[i] =
@@ -1440,11 +1486,11 @@ mod tests {
                     let mut th = Vec3::zeros();
                     th[c] = eps;
                     let set = |world: &mut World, q: Mat3| {
-                        let d = world.bodies[0].data_mut::<ShellData>().unwrap();
+                        let d = world.bodies[0].get_mut::<ShellData>().unwrap();
                         d.rotation[i] = q;
                         d.director[i] = q * d.normal0[i];
                     };
-                    let q0 = world.bodies[0].data::<ShellData>().unwrap().rotation[i];
+                    let q0 = world.bodies[0].get::<ShellData>().unwrap().rotation[i];
                     set(&mut world, rodrigues(&th) * q0);
                     let (up, _, _) = energy_and_forces(&mut world, &mut stage);
                     set(&mut world, rodrigues(&-th) * q0);
@@ -1466,7 +1512,7 @@ mod tests {
         let (mut world, mut stage) = setup(true);
         let q = rodrigues(&Vec3::new(0.3, -0.7, 1.1));
         let b = &mut world.bodies[0];
-        let d = b.data.as_deref_mut().and_then(|d| d.as_any_mut().downcast_mut::<ShellData>()).unwrap();
+        let d = b.components.get_mut::<ShellData>().unwrap();
         for i in 0..d.initial_position.len() {
             b.particles.position[i] = q * d.initial_position[i] + Vec3::new(1.0, 2.0, 3.0);
             d.rotation[i] = q;
@@ -1490,7 +1536,7 @@ mod tests {
         let (u0, f0, m0) = energy_and_forces(&mut world, &mut stage);
         let q = rodrigues(&Vec3::new(0.4, 0.9, -0.3));
         let b = &mut world.bodies[0];
-        let d = b.data.as_deref_mut().and_then(|d| d.as_any_mut().downcast_mut::<ShellData>()).unwrap();
+        let d = b.components.get_mut::<ShellData>().unwrap();
         for i in 0..d.initial_position.len() {
             b.particles.position[i] = q * d.initial_position[i];
             d.rotation[i] = q;
@@ -1507,7 +1553,7 @@ mod tests {
     #[test]
     fn consistent_load_weights_are_a_partition_of_unity() {
         let (world, _) = setup(true);
-        let x0 = world.bodies[0].data::<ShellData>().unwrap().initial_position.clone();
+        let x0 = world.bodies[0].get::<ShellData>().unwrap().initial_position.clone();
         // the particles of the edge x = 1 (a loaded tip row): weights sum to 1 and reproduce its mean point
         let sel = Selection::Indices((0..x0.len() as u32).filter(|&i| (x0[i as usize].x - 1.0).abs() < 1e-9).collect());
         let w = load_weights(&world, 0, &sel, 1.0).unwrap();

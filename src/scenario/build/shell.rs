@@ -547,7 +547,7 @@ impl ShellBuild {
 
 /// The first selected particle at which the rotation vector `th` lies along the shell's normal (within 1°).
 fn drilling(body: &Body, sel: &Selection, th: Vec3) -> Option<usize> {
-    let d = body.data::<sph_shell::shell::ShellData>()?;
+    let d = body.get::<sph_shell::shell::ShellData>()?;
     let t = th.try_normalize(0.0)?;
     sel.indices(body.particles.len()).into_iter().find(|&i| t.dot(&d.normal0[i]).abs() > (1f64.to_radians()).cos())
 }
