@@ -802,7 +802,7 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
                 c.err("this boundary region contains no particle of the body", bcs.region.as_ref().and_then(span));
                 continue;
             }
-            stages_bc.push(Box::new(FixedComponents { body: id, selection, mask, velocity: vel }));
+            stages_bc.push(Box::new(FixedComponents::new(id, selection, mask, vel)));
         }
         world.bodies.push(body);
     }

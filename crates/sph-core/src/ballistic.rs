@@ -333,9 +333,33 @@ pub struct FixedComponents {
     pub selection: Selection,
     pub mask: [bool; 3],
     pub velocity: Vec3,
+    /// Power of the reaction at the last force evaluation: Σ over held components of −m a_c v_c, a_c the
+    /// acceleration the other stages gave and the constraint removed.
+    power: f64,
+    /// Work of the reaction since t = 0 (trapezoidal in time; zero where the held velocity is zero).
+    work: f64,
 }
 
 impl FixedComponents {
+    pub fn new(body: BodyId, selection: Selection, mask: [bool; 3], velocity: Vec3) -> Self {
+        Self { body, selection, mask, velocity, power: 0.0, work: 0.0 }
+    }
+
+    /// The reaction's power: what the held components' removed forces do at the held velocity.
+    fn reaction_power(&self, world: &World) -> f64 {
+        let p = &world.bodies[self.body].particles;
+        let (mask, vel) = (self.mask, self.velocity);
+        if (0..3).all(|c| !mask[c] || vel[c] == 0.0) {
+            return 0.0;
+        }
+        let at =
+            |i: usize| -> f64 { (0..3).filter(|&c| mask[c]).map(|c| -p.mass[i] * p.acceleration[i][c] * vel[c]).sum() };
+        match &self.selection {
+            Selection::All => reduce::sum(p.len(), at),
+            Selection::Indices(idx) => reduce::sum(idx.len(), |k| at(idx[k] as usize)),
+        }
+    }
+
     fn apply(&self, world: &mut World, accel: bool) {
         let p = &mut world.bodies[self.body].particles;
         let (mask, vel) = (self.mask, self.velocity);
@@ -378,7 +402,10 @@ impl Stage for FixedComponents {
         self.apply(world, false);
         Ok(())
     }
-    fn forces(&mut self, world: &mut World, _ctx: &StepCtx) -> Result<(), SimError> {
+    fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
+        let power = self.reaction_power(world);
+        self.work += 0.5 * (self.power + power) * ctx.dt;
+        self.power = power;
         self.apply(world, true);
         Ok(())
     }
@@ -386,11 +413,40 @@ impl Stage for FixedComponents {
         self.apply(world, false);
         Ok(())
     }
+    /// The reaction's work on the held components (a driven support puts energy in; a fixed one does none).
+    fn energy(&self, _world: &World) -> EnergyShare {
+        EnergyShare { external_work: self.work, ..Default::default() }
+    }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::Ramp;
+    use super::*;
+    use crate::particles::ParticleSet;
+    use crate::schedule::{Schedule, TimeStepPolicy};
+    use crate::world::{Body, BodyKind};
+
+    #[test]
+    fn a_driven_component_counts_the_work_of_its_reaction() {
+        // a particle lifted at 1 m/s against gravity: the support's reaction does m g v t, which the
+        // gravity's potential energy takes up; without that share the balance would be off by m g v t
+        let mut w = World::new(3);
+        w.bodies.push(Body::new("p", BodyKind::Particles, ParticleSet::new(vec![Vec3::zeros()], 1.0, 2.0), 1.0));
+        let g = Vec3::new(0.0, -9.81, 0.0);
+        let lift = FixedComponents::new(0, Selection::All, [false, true, false], Vec3::new(0.0, 1.0, 0.0));
+        let stages: Vec<Box<dyn Stage>> = vec![Box::new(Gravity::new(g, vec![0])), Box::new(lift)];
+        let mut s = Schedule::new(stages, TimeStepPolicy::Fixed { dt: 0.01 }).unwrap();
+        s.init(&mut w).unwrap();
+        let e0 = s.energies(&w);
+        for _ in 0..100 {
+            s.step(&mut w, 0.01).unwrap();
+        }
+        let e = s.energies(&w);
+        assert!((w.bodies[0].particles.position[0].y - 1.0).abs() < 1e-12);
+        let mgh = 2.0 * 9.81;
+        assert!((e.balance() - e0.balance()).abs() < 1e-9 * mgh, "balance {:e} -> {:e}", e0.balance(), e.balance());
+        assert!((s.stages()[1].energy(&w).external_work - 2.0 * 9.81).abs() < 1e-9, "m g v t = 19.62 J");
+    }
 
     #[test]
     fn ramp_rate_is_the_derivative_of_its_factor() {

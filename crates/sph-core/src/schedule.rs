@@ -570,3 +570,161 @@ pub fn check_finite(world: &World) -> Result<(), SimError> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::particles::ParticleSet;
+    use crate::stage::{Access, Phase};
+    use crate::world::{Body, BodyKind};
+
+    /// A linear spring between particle 0 of body `a` and particle 0 of body `b` (or the origin when
+    /// `b` is None), with its stored energy and stable step.
+    struct Spring {
+        name: String,
+        a: BodyId,
+        b: Option<BodyId>,
+        k: f64,
+        phase: Phase,
+    }
+
+    impl Spring {
+        fn stretch(&self, w: &World) -> Vec3 {
+            let xa = w.bodies[self.a].particles.position[0];
+            xa - self.b.map_or(Vec3::zeros(), |b| w.bodies[b].particles.position[0])
+        }
+    }
+
+    impl Stage for Spring {
+        fn name(&self) -> &str {
+            &self.name
+        }
+        fn phase(&self) -> Phase {
+            self.phase
+        }
+        fn access(&self) -> Access {
+            let mut w = vec![self.a];
+            w.extend(self.b);
+            Access { reads: w.clone(), writes: w }
+        }
+        fn stable_dt(&self, w: &World) -> Option<StepLimit> {
+            let m = w.bodies[self.a].particles.mass[0];
+            Some(StepLimit { dt: 2.0 * (m / self.k).sqrt(), reason: self.name.clone() })
+        }
+        fn forces(&mut self, w: &mut World, _: &StepCtx) -> Result<(), SimError> {
+            let f = self.stretch(w) * -self.k;
+            let pa = &mut w.bodies[self.a].particles;
+            pa.acceleration[0] += f / pa.mass[0];
+            if let Some(b) = self.b {
+                let pb = &mut w.bodies[b].particles;
+                pb.acceleration[0] -= f / pb.mass[0];
+            }
+            Ok(())
+        }
+        fn energy(&self, w: &World) -> EnergyShare {
+            EnergyShare { internal: 0.5 * self.k * self.stretch(w).norm_squared(), ..Default::default() }
+        }
+    }
+
+    /// A slow body on a soft spring, a fast one on a stiff spring, and a weak spring between them.
+    fn two_rates() -> (World, Vec<Box<dyn Stage>>) {
+        let mut w = World::new(3);
+        for (name, x) in [("slow", 1.0), ("fast", 0.2)] {
+            let mut p = ParticleSet::new(vec![Vec3::new(x, 0.0, 0.0)], 1.0, 1.0);
+            p.velocity[0] = Vec3::new(0.0, 0.3, 0.0);
+            w.bodies.push(Body::new(name, BodyKind::Particles, p, 1.0));
+        }
+        let spring = |name: &str, a, b, k| -> Box<dyn Stage> {
+            Box::new(Spring { name: name.into(), a, b, k, phase: Phase::Internal })
+        };
+        let stages =
+            vec![spring("soft", 0, None, 1.0), spring("stiff", 1, None, 400.0), spring("link", 0, Some(1), 0.5)];
+        (w, stages)
+    }
+
+    fn run(mut w: World, mut s: Schedule, until: f64, dt: f64) -> (World, Schedule) {
+        s.init(&mut w).unwrap();
+        let n = (until / dt).round() as usize;
+        for _ in 0..n {
+            s.step(&mut w, dt).unwrap();
+        }
+        (w, s)
+    }
+
+    #[test]
+    fn a_subcycled_group_matches_the_single_rate_answer_and_keeps_the_energy_balance() {
+        let policy = TimeStepPolicy::Adaptive { courant: 0.2, max_dt: 1.0, min_dt: 0.0 };
+        let until = 4.0;
+        // reference: everything at a step far below the fast spring's limit
+        let (w, s) = two_rates();
+        let (reference, _) = run(w, Schedule::new(s, policy).unwrap(), until, 1e-4);
+        // single rate at the fast limit (0.2 × 0.1 s) and sub-cycled under the slow one (0.2 × 2 s)
+        let (w, s) = two_rates();
+        let (single, single_schedule) = run(w, Schedule::new(s, policy).unwrap(), until, 0.02);
+        let (w, s) = two_rates();
+        let group = Subcycle { name: "fast".into(), bodies: vec![1], courant: 0.2 };
+        let sched = Schedule::new(s, policy).unwrap().with_subcycle(group).unwrap();
+        let e0 = sched.energies(&w).balance();
+        let (sub, sched) = run(w, sched, until, 0.4);
+        let groups = sched.groups();
+        assert_eq!(groups[0].steps, 10);
+        assert_eq!(groups[1].steps, 200, "20 sub-steps of 0.02 s in each 0.4 s step");
+        assert!((groups[1].last_dt - 0.02).abs() < 1e-12);
+        let err = |w: &World| {
+            (0..2)
+                .map(|b| (w.bodies[b].particles.position[0] - reference.bodies[b].particles.position[0]).norm())
+                .fold(0.0, f64::max)
+        };
+        let (e_single, e_sub) = (err(&single), err(&sub));
+        // the time-discretisation error of the single-rate run is the fast spring's phase error at its
+        // own step; sub-cycling takes that step for the fast body and holds the weak link's force over 0.4 s
+        assert!(e_sub < 1.5 * e_single, "sub-cycled off the reference by {e_sub:.3e}, single rate by {e_single:.3e}");
+        let gap = (0..2)
+            .map(|b| (sub.bodies[b].particles.position[0] - single.bodies[b].particles.position[0]).norm())
+            .fold(0.0, f64::max);
+        assert!(gap < e_single, "sub-cycled and single-rate runs {gap:.3e} apart (error {e_single:.3e})");
+        let drift = (sched.energies(&sub).balance() - e0).abs() / e0.abs();
+        // Verlet's energy error at the fast spring's step (ω Δt = 0.4) is about (ω Δt)²/8: the single-rate
+        // run shows the same
+        let drift_single = (single_schedule.energies(&single).balance() - e0).abs() / e0.abs();
+        assert!(
+            drift < 1.5 * drift_single,
+            "energy balance drifted by {drift:.3e} of the initial energy (single rate {drift_single:.3e})"
+        );
+    }
+
+    #[test]
+    fn stages_run_in_phase_order_and_a_field_has_one_owner() {
+        struct Named(&'static str, Phase, Option<(BodyId, &'static str)>);
+        impl Stage for Named {
+            fn name(&self) -> &str {
+                self.0
+            }
+            fn phase(&self) -> Phase {
+                self.1
+            }
+            fn access(&self) -> Access {
+                Access::default()
+            }
+            fn owns(&self) -> Vec<(BodyId, &'static str)> {
+                self.2.into_iter().collect()
+            }
+        }
+        let policy = TimeStepPolicy::Fixed { dt: 1.0 };
+        let stages: Vec<Box<dyn Stage>> = vec![
+            Box::new(Named("support", Phase::Constraints, None)),
+            Box::new(Named("shell", Phase::Internal, Some((0, "rotation")))),
+            Box::new(Named("load a", Phase::Loads, None)),
+            Box::new(Named("wall", Phase::Motion, None)),
+            Box::new(Named("load b", Phase::Loads, None)),
+        ];
+        let s = Schedule::new(stages, policy).unwrap();
+        assert_eq!(s.stage_names(), ["wall", "load a", "load b", "shell", "support"]);
+        let twice: Vec<Box<dyn Stage>> = vec![
+            Box::new(Named("fluid a", Phase::Internal, Some((2, "density")))),
+            Box::new(Named("fluid b", Phase::Internal, Some((2, "density")))),
+        ];
+        let err = Schedule::new(twice, policy).err().expect("two owners of one field are refused");
+        assert!(err.to_string().contains("`fluid a` and `fluid b` both evolve `density` of body 2"), "{err}");
+    }
+}

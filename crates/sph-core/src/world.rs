@@ -310,3 +310,85 @@ impl World {
         self.bodies.iter().map(|b| b.particles.kinetic_energy()).sum()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A component with one per-particle array and a body-wide flag.
+    #[derive(Debug, PartialEq)]
+    struct Tag {
+        id: Vec<i64>,
+        whole_body: bool,
+    }
+    #[derive(Debug, PartialEq)]
+    struct Heat(Vec<f64>);
+
+    impl BodyData for Tag {
+        fn fields(&self) -> Vec<(&'static str, FieldRef<'_>)> {
+            vec![("id", FieldRef::Int(&self.id))]
+        }
+        fn per_particle(&mut self) -> Vec<FieldMut<'_>> {
+            vec![FieldMut::Int(&mut self.id)]
+        }
+        fn as_any(&self) -> &dyn Any {
+            self
+        }
+        fn as_any_mut(&mut self) -> &mut dyn Any {
+            self
+        }
+    }
+    impl BodyData for Heat {
+        fn fields(&self) -> Vec<(&'static str, FieldRef<'_>)> {
+            vec![("heat", FieldRef::Scalar(&self.0))]
+        }
+        fn per_particle(&mut self) -> Vec<FieldMut<'_>> {
+            vec![FieldMut::Scalar(&mut self.0)]
+        }
+        fn as_any(&self) -> &dyn Any {
+            self
+        }
+        fn as_any_mut(&mut self) -> &mut dyn Any {
+            self
+        }
+    }
+
+    fn body() -> Body {
+        let x = (0..5).map(|i| crate::Vec3::new(i as f64, 0.0, 0.0)).collect();
+        let mut b = Body::new("b", BodyKind::Particles, ParticleSet::new(x, 1.0, 2.0), 1.0);
+        b.insert(Tag { id: (0..5).collect(), whole_body: true });
+        b.insert(Heat(vec![10.0, 11.0, 12.0, 13.0, 14.0]));
+        b
+    }
+
+    #[test]
+    fn retain_and_permute_move_every_field_of_every_component_together() {
+        let mut b = body();
+        b.retain(&[true, false, true, true, false]);
+        assert_eq!(b.particles.len(), 3);
+        assert_eq!(b.get::<Tag>().unwrap().id, [0, 2, 3]);
+        assert_eq!(b.get::<Heat>().unwrap().0, [10.0, 12.0, 13.0]);
+        assert!(b.get::<Tag>().unwrap().whole_body);
+        b.permute(&[2, 0, 1]);
+        assert_eq!(b.get::<Tag>().unwrap().id, [3, 0, 2]);
+        assert_eq!(b.get::<Heat>().unwrap().0, [13.0, 10.0, 12.0]);
+        let x: Vec<f64> = b.particles.position.iter().map(|p| p.x).collect();
+        assert_eq!(x, [3.0, 0.0, 2.0]);
+        assert_eq!(b.fields().iter().map(|f| f.0).collect::<Vec<_>>().last(), Some(&"heat"));
+    }
+
+    #[test]
+    fn two_components_borrow_together_and_a_type_is_held_once() {
+        let mut b = body();
+        let (tag, heat) = b.components.get2_mut::<Tag, Heat>().unwrap();
+        heat.0[0] = tag.id[4] as f64;
+        let (heat, tag) = b.components.get2_mut::<Heat, Tag>().unwrap();
+        tag.id[0] = heat.0[0] as i64;
+        assert_eq!(b.get::<Tag>().unwrap().id[0], 4);
+        assert!(b.components.get2_mut::<Heat, Heat>().is_none());
+        b.insert(Heat(vec![0.0; 5]));
+        assert_eq!(b.components.iter().count(), 2, "inserting a type again replaces it");
+        b.get_mut::<Heat>().unwrap().0[3] = f64::NAN;
+        assert_eq!(b.first_non_finite(), Some((3, "heat")));
+    }
+}
