@@ -78,7 +78,7 @@ where
             }
         }
         Command::Check { scenario } => match scenario::load_file(&scenario) {
-            Ok(scene) => {
+            Ok(mut scene) => {
                 println!("{}: ok", scenario.display());
                 println!(
                     "  {}-D, end time {} s, dt policy: {}",
@@ -96,6 +96,19 @@ where
                     );
                 }
                 println!("  stages: {}", scene.schedule.stage_names().join(", "));
+                // the initial forces bound the first step (a scene that cannot start is refused here)
+                if let Err(e) = scene.init() {
+                    eprintln!("error: {}: the scene cannot start: {e}", scenario.display());
+                    return 2;
+                }
+                for (g, stages, dt, reason, k) in scene.schedule.plan(&scene.world) {
+                    let sub = if k > 1 { format!(", {k} sub-steps per main step") } else { String::new() };
+                    println!(
+                        "  time-step group `{}`: first dt {dt:.3e} s ({reason}){sub}; stages: {}",
+                        g.name,
+                        stages.join(", ")
+                    );
+                }
                 if !scene.probes.is_empty() {
                     let names: Vec<&str> = scene.probes.iter().map(|p| p.name.as_str()).collect();
                     println!("  probes: {}", names.join(", "));

@@ -5,7 +5,7 @@
 use crate::output::{BodyFrame, FieldData, OutputError, OutputWriter, RunMeta, RunStatus};
 use crate::scene::Scene;
 use sph_core::particles::FieldRef;
-use sph_core::schedule::Energies;
+use sph_core::schedule::{Energies, GroupReport};
 use sph_core::stage::SimError;
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -47,6 +47,8 @@ pub struct RunSummary {
     pub output: PathBuf,
     /// The stages' diagnostics at the end (outflow, tension clamps…).
     pub monitors: Vec<(String, f64)>,
+    /// Each time-step group (the main step, then every sub-cycled group): steps taken and their lengths.
+    pub groups: Vec<GroupReport>,
 }
 
 impl RunSummary {
@@ -74,6 +76,20 @@ impl std::fmt::Display for RunSummary {
             e.kinetic, e.internal, e.dissipated, e.external_work
         )?;
         writeln!(f, "  energy balance error {:.3e} J ({:.3e} relative)", self.balance_error, self.balance_error_rel)?;
+        if self.groups.len() > 1 {
+            for g in &self.groups {
+                writeln!(
+                    f,
+                    "  group `{}`: {} steps, dt {:.3e} .. {:.3e} s (last {:.3e} s{})",
+                    g.name,
+                    g.steps,
+                    g.min_dt,
+                    g.max_dt,
+                    g.last_dt,
+                    if g.reason.is_empty() { String::new() } else { format!(", {}", g.reason) }
+                )?;
+            }
+        }
         if !self.monitors.is_empty() {
             let m: Vec<String> = self.monitors.iter().map(|(n, v)| format!("{n} {v:.6e}")).collect();
             writeln!(f, "  monitors: {}", m.join(", "))?;
@@ -199,6 +215,7 @@ fn run_in_pool(scene: &mut Scene, opts: &RunOptions, threads: usize) -> Result<R
         balance_error_rel: tracker.relative(&energies),
         output: opts.output.clone(),
         monitors: scene.monitors(),
+        groups: scene.schedule.groups(),
     };
     out.set_attr_f64("wall_time_s", summary.wall.as_secs_f64())?;
     out.set_attr_f64("steps", summary.steps as f64)?;

@@ -220,6 +220,24 @@ impl Schedule {
         v
     }
 
+    /// The step each group would take now and what bounds it: (group, stages, Δt, reason, sub-steps per main
+    /// step). The main step's Δt follows the policy; a sub-cycled group's is the main Δt cut into k.
+    pub fn plan(&self, world: &World) -> Vec<(GroupReport, Vec<String>, f64, String, u64)> {
+        let names = |ks: &[usize]| ks.iter().map(|&k| self.stages[k].name().to_string()).collect::<Vec<_>>();
+        let outer: Vec<usize> = (0..self.stages.len()).filter(|&k| self.outer[k]).collect();
+        let (dt, reason) = self.next_dt(world).unwrap_or((f64::NAN, "no usable step".into()));
+        let mut v = vec![(self.outer_report.clone(), names(&outer), dt, reason, 1)];
+        for g in &self.groups {
+            let limit = self.limit_of(world, g.stages.iter().copied());
+            let (k, why) = match limit {
+                Some(l) => (((dt / (g.spec.courant * l.dt)) - 1e-9).ceil().max(1.0), l.reason),
+                None => (1.0, "no limit".to_string()),
+            };
+            v.push((g.report.clone(), names(&g.stages), dt / k, why, k as u64));
+        }
+        v
+    }
+
     /// Builds the neighbourhoods the stages ask for (a grid that cannot be laid out is an error naming the
     /// stage). Called by [`Schedule::init`] if not called before.
     pub fn attach(&self, world: &mut World) -> Result<(), SimError> {
