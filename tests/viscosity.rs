@@ -176,7 +176,7 @@ fn wall_function_traction_is_the_wall_shear_stress_times_the_area() {
     // (the fluid pairs' terms cancel in the sum). Measured: −0.10105 N/m (+1.05 %), the quadrature of the
     // surface kernel ∫W dS over the near-wall layers.
     let grad = 1.0;
-    let exact = -1.0 * grad * L;
+    let exact = -(grad * L);
     let with = total_force_x(&mut couette_layer("wall_function = true", grad));
     let without = total_force_x(&mut couette_layer("", grad));
     let traction = with - without;

@@ -5,15 +5,15 @@ Load a scenario with :meth:`Scene.from_toml` or :meth:`Scene.from_dict` (the sam
 run it to a result file (:meth:`Scene.run_to_file`) and read that with :func:`open`. See docs/python.md.
 """
 
-from ._core import Body, Scene, ScenarioError, SimulationError, __version__, dict_to_toml
-from .result import Result, open
+from ._core import Body, ScenarioError, Scene, SimulationError, __version__, dict_to_toml
 from .plot import plot_probe_vs_reference, plot_series, plot_speed_accuracy
+from .result import Result, open
 
 __all__ = [
     "Body",
     "Result",
-    "Scene",
     "ScenarioError",
+    "Scene",
     "SimulationError",
     "__version__",
     "dict_to_toml",

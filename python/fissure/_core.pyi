@@ -7,7 +7,7 @@ from typing import Any, TypedDict, final
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["ScenarioError", "SimulationError", "Body", "Scene", "cli", "dict_to_toml", "__version__"]
+__all__ = ["Body", "ScenarioError", "Scene", "SimulationError", "__version__", "cli", "dict_to_toml"]
 
 __version__: str
 

@@ -20,7 +20,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-__all__ = ["plot_series", "plot_probe_vs_reference", "plot_speed_accuracy", "read_reference_csv"]
+__all__ = ["plot_probe_vs_reference", "plot_series", "plot_speed_accuracy", "read_reference_csv"]
 
 PathLike = str | os.PathLike[str]
 
@@ -255,7 +255,7 @@ def plot_speed_accuracy(
         idx = idx[np.argsort(xs[idx], kind="stable")]
         axis.plot(xs[idx], ys[idx], "o-", label=g if g else None)
     if labels is not None:
-        for xi, yi, li in zip(xs, ys, labels):
+        for xi, yi, li in zip(xs, ys, labels, strict=True):
             axis.annotate(li, (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=8)
     if logx:
         axis.set_xscale("log")

@@ -19,7 +19,7 @@ __all__ = ["Result", "open"]
 Frame = dict[str, dict[str, npt.NDArray[Any]]]
 
 
-def open(path: str | os.PathLike[str]) -> Result:  # noqa: A001 - the package's reader, like h5py.File
+def open(path: str | os.PathLike[str]) -> Result:
     """Opens a result file written by ``fissure run`` or :meth:`fissure.Scene.run_to_file`.
 
     The file stays open until :meth:`Result.close` (or the end of a ``with`` block). A file still being

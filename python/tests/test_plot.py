@@ -39,7 +39,8 @@ def test_plot_probe_vs_exact_parabola(ballistic: Path, tmp_path: Path) -> None:
     # before its first bounce the corner particle follows z = z0 + vz t - g t^2 / 2 exactly
     t = np.linspace(0.0, 0.5, 26)
     csv = tmp_path / "parabola.csv"
-    csv.write_text("# exact solution\ntime,z\n" + "".join(f"{float(a)!r},{float(1.01 + 3.0 * a - 0.5 * 9.81 * a * a)!r}\n" for a in t))
+    rows = "".join(f"{float(a)!r},{float(1.01 + 3.0 * a - 0.5 * 9.81 * a * a)!r}\n" for a in t)
+    csv.write_text("# exact solution\ntime,z\n" + rows)
     png = tmp_path / "probe.png"
     fig = fissure.plot_probe_vs_reference(
         ballistic, "corner", "position.z", csv, reference_columns=("time", "z"), reference_label="exact", save=png

@@ -67,7 +67,7 @@ def test_to_pandas(result_file: Path) -> None:
             r.to_pandas("energy")
     else:
         df = r.to_pandas("energy")
-        assert list(df.columns)[0] == "time" and len(df) == 21  # type: ignore[union-attr]
+        assert next(iter(df.columns)) == "time" and len(df) == 21  # type: ignore[union-attr]
         assert set(r.to_pandas()) == set(r.series_names)
 
 
