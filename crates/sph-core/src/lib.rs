@@ -7,10 +7,16 @@
 //! - [`correction`]: first-order (linear-exact, MLS-type) corrected kernel gradients;
 //! - [`grid`]: the scene's one neighbour structure, a uniform cell grid built by a parallel counting sort,
 //!   with optional periodic axes, queried on the fly or turned into compressed (CSR) neighbour lists;
-//! - [`particles`]: particle storage in structure-of-arrays form, one [`particles::ParticleSet`] per body;
-//! - [`world`], [`stage`], [`schedule`]: a scene's bodies, the [`stage::Stage`] trait that each piece of
-//!   physics implements, and the schedule that steps them with explicit central differences
-//!   (kick–drift–kick velocity Verlet) under the smallest stable time step;
+//! - [`particles`]: particle storage in structure-of-arrays form, one [`particles::ParticleSet`] per body,
+//!   and [`particles::FieldMut`], the per-particle arrays a generic edit (removal, reordering) walks;
+//! - [`world`]: a scene's bodies, each a particle set plus typed components ([`world::BodyData`], one per
+//!   physics, `body.get::<T>()`), with generic `retain` / `permute`; and the neighbourhoods (cell grids over
+//!   the body lists the stages ask for, [`world::NeighbourRequest`]), rebuilt after every drift;
+//! - [`stage`]: the [`stage::Stage`] trait that each piece of physics implements: its [`stage::Phase`], the
+//!   bodies it reads and writes, the fields it owns, its neighbourhoods, its hooks, step limit and energy;
+//! - [`schedule`]: the stages sorted by phase and stepped with explicit central differences (kick–drift–kick
+//!   velocity Verlet) under the smallest stable time step, with optional sub-cycled groups
+//!   ([`schedule::Subcycle`]) that take k steps inside each main step;
 //! - [`ballistic`]: the first physics stages (uniform gravity, body loads, rigid planes, fixed components),
 //!   real enough to test the whole pipeline against exact solutions;
 //! - [`motion`]: prescribed translation of a fixed body over a time window (moving walls: gates, pistons).

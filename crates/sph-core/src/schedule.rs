@@ -711,6 +711,44 @@ mod tests {
         );
     }
 
+    /// A velocity correction in the constraint hook: it sees t_n and the step's Δt, once per step, after the
+    /// first half-kick (the velocity it zeroes is the one the drift uses).
+    #[test]
+    fn the_constraint_hook_runs_once_per_step_between_the_half_kick_and_the_drift() {
+        struct Stop(Vec<(f64, f64)>);
+        impl Stage for Stop {
+            fn name(&self) -> &str {
+                "stop"
+            }
+            fn phase(&self) -> Phase {
+                Phase::Constraints
+            }
+            fn access(&self) -> Access {
+                Access { reads: vec![0], writes: vec![0] }
+            }
+            fn before_drift(&mut self, w: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
+                self.0.push((ctx.time, ctx.dt));
+                w.bodies[0].particles.velocity[0].x = 0.0;
+                Ok(())
+            }
+            fn monitors(&self, _: &World) -> Vec<(String, f64)> {
+                self.0.iter().map(|(t, dt)| (format!("{t}"), *dt)).collect()
+            }
+        }
+        let (mut w, mut stages) = two_rates();
+        stages.push(Box::new(Stop(Vec::new())));
+        let mut s = Schedule::new(stages, TimeStepPolicy::Fixed { dt: 0.01 }).unwrap();
+        let x0 = w.bodies[0].particles.position[0].x;
+        for _ in 0..3 {
+            s.step(&mut w, 0.01).unwrap();
+        }
+        assert_eq!(w.bodies[0].particles.position[0].x, x0, "the drift used the corrected velocity");
+        let calls: Vec<(String, f64)> = s.stages().last().unwrap().monitors(&w);
+        let times: Vec<String> = calls.iter().map(|c| c.0.clone()).collect();
+        assert_eq!(times, ["0", "0.01", "0.02"]);
+        assert!(calls.iter().all(|c| c.1 == 0.01));
+    }
+
     #[test]
     fn stages_run_in_phase_order_and_a_field_has_one_owner() {
         struct Named(&'static str, Phase, Option<(BodyId, &'static str)>);
