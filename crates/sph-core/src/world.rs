@@ -229,6 +229,19 @@ impl Neighbourhood {
             None => 0..0,
         }
     }
+
+    /// Calls `f(j, x_j − x_i, r)` for each neighbour j of `body`'s particle `i` that belongs to `other`
+    /// (j numbered within `other`), in the grid's fixed order: a stage reads the pairs between two bodies
+    /// without knowing where either sits in the grid.
+    pub fn for_each_pair(&self, body: BodyId, i: usize, other: BodyId, mut f: impl FnMut(usize, crate::Vec3, f64)) {
+        let (from, to) = (self.range(body), self.range(other));
+        debug_assert!(i < from.len(), "particle {i} is not in body {body} of this neighbourhood");
+        self.grid.for_each_neighbor(from.start + i, |j, d, r| {
+            if to.contains(&j) {
+                f(j - to.start, d, r)
+            }
+        });
+    }
 }
 
 /// Index of a neighbourhood in [`World::neighbourhoods`].
@@ -375,6 +388,31 @@ mod tests {
         let x: Vec<f64> = b.particles.position.iter().map(|p| p.x).collect();
         assert_eq!(x, [3.0, 0.0, 2.0]);
         assert_eq!(b.fields().iter().map(|f| f.0).collect::<Vec<_>>().last(), Some(&"heat"));
+    }
+
+    #[test]
+    fn a_neighbourhood_gives_the_pairs_between_two_bodies_by_local_index() {
+        let mut w = World::new(2);
+        let line = |x0: f64| (0..4).map(|i| crate::Vec3::new(x0 + i as f64, 0.0, 0.0)).collect();
+        w.bodies.push(Body::new("a", BodyKind::Particles, ParticleSet::new(line(0.0), 1.0, 1.0), 1.0));
+        w.bodies.push(Body::new("b", BodyKind::Particles, ParticleSet::new(line(0.5), 1.0, 1.0), 1.0));
+        w.bodies.push(Body::new("c", BodyKind::Particles, ParticleSet::new(line(100.0), 1.0, 1.0), 1.0));
+        // the neighbourhood lists b before a: the pairs come out the same, numbered within each body
+        let k = w.request_neighbours(&NeighbourRequest { bodies: vec![1, 0], radius: 0.6 }).unwrap();
+        assert_eq!(w.neighbourhood(&[1, 0]), Some(k));
+        assert_eq!(w.neighbourhood(&[0, 1]), None);
+        let n = &w.neighbourhoods[k];
+        assert_eq!((n.range(0), n.range(1), n.range(2)), (4..8, 0..4, 0..0));
+        let mut seen = Vec::new();
+        n.for_each_pair(0, 2, 1, |j, d, r| seen.push((j, d.x, r)));
+        assert_eq!(seen, [(1, -0.5, 0.5), (2, 0.5, 0.5)]);
+        let mut own = 0;
+        n.for_each_pair(0, 2, 0, |_, _, _| own += 1);
+        assert_eq!(own, 0, "particles of a are 1 apart, beyond the radius");
+        // a wider request for the same bodies widens the grid in place
+        assert_eq!(w.request_neighbours(&NeighbourRequest { bodies: vec![1, 0], radius: 1.2 }).unwrap(), k);
+        assert_eq!(w.neighbourhoods.len(), 1);
+        assert!(w.request_neighbours(&NeighbourRequest { bodies: vec![2], radius: f64::NAN }).is_err());
     }
 
     #[test]
