@@ -36,7 +36,8 @@ pub fn u_plus(re_y: f64) -> f64 {
 
 /// [`u_plus`] and the number of evaluations of Spalding's law it took.
 fn u_plus_counted(re_y: f64) -> (f64, usize) {
-    if !(re_y > 0.0) {
+    // NaN as well as re_y ≤ 0: no shear
+    if re_y.is_nan() || re_y <= 0.0 {
         return (0.0, 0);
     }
     let target = re_y.ln();
@@ -105,7 +106,7 @@ mod tests {
     #[test]
     fn newton_converges_in_a_few_steps() {
         // the Reynolds numbers of a near-wall particle (1e-1 to 1e6): at most 8 evaluations of Spalding's law
-        // (a converged step once fell back on bisection and took 42 at Re_y = 30)
+        // (a bisection fallback after convergence costs tens of them: see docs/validation/notes.md)
         for k in -4..=24 {
             let re = 10f64.powf(0.25 * k as f64);
             let (_, n) = u_plus_counted(re);

@@ -1,0 +1,302 @@
+//! The fluid's walls: their geometry as the fluid sees it, the state extrapolated onto them, the distance
+//! from a fluid particle to the nearest wall face, the wall contact and the law-of-the-wall traction.
+//!
+//! - Extrapolation (Adami, Hu & Adams 2012): a wall particle with a fluid neighbour gets the pressure
+//!   p_w = Σ_f (p_f + ρ_f g·(x_w − x_f)) W_wf / Σ_f W_wf (after the tension policy), its density from the
+//!   equation of state, and the velocity the momentum pass sees (the no-slip ghost 2v_w − ṽ_f, else its own);
+//!   the continuity equation of the next step sees ṽ_f with its normal part relative to the wall mirrored
+//!   (mirroring walls) or the wall's own velocity. A wall without a fluid neighbour keeps the background
+//!   state.
+//! - Wall distance: for each fluid particle, the nearest wall face among its wall neighbours whose face is
+//!   known, y_i = min (x_i − x_w)·n_w − d_w (d_w: the wall particle's depth below its face), over the wall
+//!   particles the fluid particle lies outside of ((x_i − x_w)·n_w ≥ 0: the far face of a thin wall is not
+//!   its face) and whose face patch it projects onto (|lateral offset| ≤ ½Δx_w √(d−1): the face of a floor
+//!   does not extend into an opening beside it).
+//! - With `wall_function`, the law of the wall ([`crate::wall_law`]): the walls stay free slip for the
+//!   particle terms of the momentum equation and the particle feels a_i = −2 u_τ² |∇γ_i| û_i, where u_τ
+//!   solves Spalding's law for the tangential speed |u_i| at y_i (floored at 0.1h), û_i = u_i/|u_i| and
+//!   ∇γ_i = Σ_w V_w ∇_iW_iw, whose length is the surface kernel ∫W dS (its integral over the fluid side of a
+//!   plane wall is ½: hence the factor 2, and the layer as a whole feels ∫τ_w dS). The drag is stable under
+//!   the viscous step limit.
+//! - With `wall_contact`, a particle past a wall face (y_i < 0) is pushed back along that face's normal by
+//!   a_i = ω²(−y_i) n + 2ω max(−v_i·n, 0) n, ω = ½ c₀/h (the fluid's acoustic stiffness; ω Δt ≤ ½ × the
+//!   Courant factor); the damping share counts as dissipated. Adami walls otherwise hold fluid by pressure
+//!   only, and a thin spreading layer, whose compression the density diffusion spreads away, sinks slowly
+//!   into the floor.
+
+use super::data::{FluidParams, WallData};
+use super::pairs::FluidState;
+use crate::wall_law;
+use rayon::prelude::*;
+use sph_core::grid::NeighborGrid;
+use sph_core::kernel::ScaledKernel;
+use sph_core::world::{BodyId, World};
+use sph_core::Vec3;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// The wall bodies of one fluid, their particles concatenated in the stage's wall order (the grid's order
+/// after the fluid).
+pub(super) struct Walls {
+    pub bodies: Vec<BodyId>,
+    pub volume: Vec<f64>,
+    pub normal: Vec<Vec3>,
+    /// The normal the continuity equation mirrors the fluid's velocity about (zero where it does not).
+    pub mirror: Vec<Vec3>,
+    /// Half each wall particle's spacing (V^{1/d}/2): the radius of its patch of the face.
+    pub half: Vec<f64>,
+    /// Each wall particle's depth below its face (0 where the face is unknown).
+    pub depth: Vec<f64>,
+    /// Velocity the walls show the fluid's continuity equation: the fluid's, with the normal part relative
+    /// to the wall mirrored (container walls), or the wall's own.
+    pub vc: Vec<Vec3>,
+    /// Whether any of the walls has a prescribed motion (then the wall conditions read their velocities).
+    pub moving: bool,
+    /// Work done on the fluid by moving walls since t = 0.
+    pub work: f64,
+    pub p: Vec<f64>,
+    pub rho: Vec<f64>,
+    /// Per wall particle: has it a fluid neighbour this step (set by the continuity sweep).
+    pub wet: Vec<AtomicBool>,
+}
+
+impl Walls {
+    pub fn new(bodies: Vec<BodyId>) -> Self {
+        Self {
+            bodies,
+            volume: Vec::new(),
+            normal: Vec::new(),
+            mirror: Vec::new(),
+            half: Vec::new(),
+            depth: Vec::new(),
+            vc: Vec::new(),
+            moving: false,
+            work: 0.0,
+            p: Vec::new(),
+            rho: Vec::new(),
+            wet: Vec::new(),
+        }
+    }
+
+    /// Reads the walls' volumes and faces, and sets the background state.
+    pub fn init(&mut self, world: &World, rho0: f64) {
+        self.volume = self.bodies.iter().flat_map(|&w| world.bodies[w].particles.volume.iter().copied()).collect();
+        let n = self.volume.len();
+        self.normal = Vec::with_capacity(n);
+        self.mirror = Vec::with_capacity(n);
+        self.depth = Vec::with_capacity(n);
+        for &w in &self.bodies {
+            let b = &world.bodies[w];
+            let m = b.particles.len();
+            // a wall without faces: zero normals (no mirror, no contact, no wall function there)
+            let (normal, depth, mirror) = match b.get::<WallData>() {
+                Some(d) => (d.normal.clone(), d.depth.clone(), d.mirror),
+                None => (vec![Vec3::zeros(); m], vec![0.0; m], false),
+            };
+            self.mirror.extend(normal.iter().map(|&v| if mirror { v } else { Vec3::zeros() }));
+            self.normal.extend(normal);
+            self.depth.extend(depth);
+        }
+        let dim = world.dim as f64;
+        self.half = self.volume.iter().map(|v| 0.5 * v.powf(1.0 / dim)).collect();
+        self.vc = if self.moving { self.velocities(world) } else { vec![Vec3::zeros(); n] };
+        self.wet = (0..n).map(|_| AtomicBool::new(false)).collect();
+        self.p = vec![0.0; n];
+        self.rho = vec![rho0; n];
+    }
+
+    /// Every wall particle's velocity, in the stage's wall order.
+    pub fn velocities(&self, world: &World) -> Vec<Vec3> {
+        self.bodies.iter().flat_map(|&w| world.bodies[w].particles.velocity.iter().copied()).collect()
+    }
+
+    /// The faces as the momentum pass reads them, with the walls' velocities `velocity` (empty unless the
+    /// walls move).
+    pub fn faces<'a>(&'a self, velocity: &'a [Vec3], dim: usize) -> Faces<'a> {
+        Faces {
+            volume: &self.volume,
+            normal: &self.normal,
+            depth: &self.depth,
+            half: &self.half,
+            lateral_max: ((dim as f64) - 1.0).max(1.0).sqrt(),
+            velocity,
+            moving: self.moving,
+        }
+    }
+
+    /// Keeps the extrapolated state for the next step and writes the pressures into each wall's
+    /// [`WallData`].
+    pub fn store(&mut self, state: &[WallState], world: &mut World) {
+        for (k, s) in state.iter().enumerate() {
+            self.p[k] = s.p;
+            self.rho[k] = s.rho;
+            self.vc[k] = s.vc;
+        }
+        let mut first = 0;
+        for &wb in &self.bodies {
+            let n = world.bodies[wb].particles.len();
+            if let Some(d) = world.bodies[wb].get_mut::<WallData>() {
+                d.pressure.copy_from_slice(&self.p[first..first + n]);
+            }
+            first += n;
+        }
+    }
+}
+
+/// The wall faces as the momentum pass reads them, borrowed for one force evaluation.
+pub(super) struct Faces<'a> {
+    pub volume: &'a [f64],
+    normal: &'a [Vec3],
+    depth: &'a [f64],
+    half: &'a [f64],
+    /// √(d − 1) (at least 1): how far, in half spacings, a face patch reaches sideways.
+    lateral_max: f64,
+    velocity: &'a [Vec3],
+    pub moving: bool,
+}
+
+impl Faces<'_> {
+    /// Wall particle `k`'s velocity (zero unless the walls move).
+    #[inline]
+    pub fn velocity(&self, k: usize) -> Vec3 {
+        if self.moving {
+            self.velocity[k]
+        } else {
+            Vec3::zeros()
+        }
+    }
+}
+
+/// One wall particle's extrapolated state.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct WallState {
+    pub p: f64,
+    pub rho: f64,
+    /// The velocity the momentum pass sees.
+    pub v: Vec3,
+    /// Whether the tension cut-off clamped `p`.
+    pub clamped: bool,
+    /// The velocity the next step's continuity equation sees.
+    pub vc: Vec3,
+}
+
+/// The fluid's state near each wall particle, Shepard-weighted from its fluid neighbours (grid indices
+/// below the fluid's count), as [`WallState`].
+#[allow(clippy::too_many_arguments)] // reason: the fluid fields it weights are separate slices of the stage
+pub(super) fn extrapolate(
+    walls: &Walls,
+    faces: &Faces,
+    grid: &NeighborGrid,
+    kh: &ScaledKernel,
+    params: &FluidParams,
+    fl: &FluidState,
+    pressure: &[f64],
+    rho: &[f64],
+) -> Vec<WallState> {
+    let (eos, g, no_slip) = (params.eos, params.gravity, params.no_slip);
+    let (nf, velocity) = (fl.nf, fl.velocity);
+    let background = |vw| WallState { p: eos.background, rho: eos.rho0, v: vw, clamped: false, vc: vw };
+    (0..walls.volume.len())
+        .into_par_iter()
+        .with_min_len(256)
+        .map(|k| {
+            let vw = faces.velocity(k);
+            if !walls.wet[k].load(Ordering::Relaxed) {
+                return background(vw);
+            }
+            let (mut wsum, mut psum, mut hyd, mut vsum) = (0.0, 0.0, 0.0, Vec3::zeros());
+            grid.for_each_neighbor_below(nf + k, nf, |j, d, r| {
+                let wk = kh.w(r);
+                wsum += wk;
+                psum += pressure[j] * wk;
+                hyd += rho[j] * g.dot(&(-d)) * wk;
+                vsum += velocity[j] * wk;
+            });
+            if wsum <= 0.0 {
+                return background(vw);
+            }
+            let (p, clamped) = params.clamp((psum + hyd) / wsum);
+            let vf = vsum / wsum;
+            // relative to the wall (at rest unless it moves): the no-slip ghost 2v_w − v_f, the mirror
+            // about the wall's own normal velocity
+            let n = walls.mirror[k];
+            let v = if no_slip { vw * 2.0 - vf } else { vw };
+            let vc = if n.norm_squared() > 0.0 { vf - n * (2.0 * (vf - vw).dot(&n)) } else { vw };
+            WallState { p, rho: eos.density(p), v, clamped, vc }
+        })
+        .collect()
+}
+
+/// A fluid particle's nearest wall face so far, and the wall's kernel gradient sum ∇γ_i.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Nearest {
+    /// ∇γ_i = Σ_w V_w ∇_iW_iw (law of the wall only).
+    pub ggam: Vec3,
+    /// The distance to the face (∞: none found).
+    pub y: f64,
+    pub n: Vec3,
+    /// The face's velocity.
+    pub v: Vec3,
+}
+
+impl Nearest {
+    pub fn none() -> Self {
+        Self { ggam: Vec3::zeros(), y: f64::INFINITY, n: Vec3::zeros(), v: Vec3::zeros() }
+    }
+
+    /// Takes wall particle `k` at x_k − x_i = `d` with ∇_iW = `gw` into account.
+    #[inline]
+    pub fn visit(&mut self, faces: &Faces, k: usize, d: &Vec3, gw: &Vec3, wall_fn: bool) {
+        if wall_fn {
+            self.ggam += gw * faces.volume[k];
+        }
+        let n = faces.normal[k];
+        if n.norm_squared() > 0.0 {
+            // the distance to this wall particle's patch of its face: only where the particle lies on the
+            // outer side of the wall particle (s ≥ 0: the far face of a thin wall is not this particle's)
+            // and projects onto the face within the patch (the face of a floor does not reach into an
+            // opening beside it)
+            let s = (-d).dot(&n);
+            let y = s - faces.depth[k];
+            if s >= 0.0 && y < self.y {
+                let reach = faces.lateral_max * faces.half[k];
+                if (-d - n * s).norm_squared() <= reach * reach {
+                    self.y = y;
+                    self.n = n;
+                    self.v = faces.velocity(k);
+                }
+            }
+        }
+    }
+
+    /// The law-of-the-wall traction on a particle of velocity `vi` (kinematic viscosity `nu`, wall distance
+    /// floored at `y_floor`), or None without a face or a tangential speed. τ_w/ρ comes from the tangential
+    /// speed at the particle's wall distance and is spread over the wall area its kernel sees: |∇γ| at a
+    /// distance y from a plane wall is the surface kernel ∫W dS, whose integral over the fluid side (y > 0)
+    /// is ½, so Σ_i m_i 2|∇γ_i| ≈ ρ × the wetted area and the total traction is ∫τ_w dS. It is tangential to
+    /// the nearest face: at a corner ∇γ points along the diagonal, and the part of the velocity normal to it
+    /// would push the particle into the other wall.
+    #[inline]
+    pub fn wall_law(&self, vi: Vec3, nu: f64, y_floor: f64) -> Option<Vec3> {
+        let area = 2.0 * self.ggam.norm();
+        if area > 0.0 && self.y.is_finite() {
+            let vrel = vi - self.v;
+            let ut = vrel - self.n * vrel.dot(&self.n);
+            let u = ut.norm();
+            if u > 0.0 {
+                let tau = wall_law::shear_over_density(u, self.y.max(y_floor), nu);
+                return Some(ut * (-tau * area / u));
+            }
+        }
+        None
+    }
+
+    /// The wall contact's spring and damper on a particle of velocity `vi` past the face (y < 0), of
+    /// angular frequency `omega`.
+    #[inline]
+    pub fn contact(&self, vi: Vec3, omega: f64) -> (Vec3, Vec3) {
+        let vn = (vi - self.v).dot(&self.n);
+        let spring = self.n * (omega * omega * -self.y);
+        let damper = self.n * (2.0 * omega * (-vn).max(0.0));
+        (spring, damper)
+    }
+}
