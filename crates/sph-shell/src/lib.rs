@@ -6,19 +6,44 @@
 //! initial configuration, stress points at the barycentres of the particle mesh's triangles, Monaghan-type
 //! viscosity on membrane, shear and bending resultants, and Rodrigues rotation updates.
 //!
+//! Geometry and shape functions:
 //! - [`mesh`]: shell geometry (rectangles, twisted strips, surfaces of revolution, OBJ files);
 //! - [`mls`]: linear-basis MLS shape functions and gradients in a tangent plane;
-//! - [`shell`]: the shell body data, the internal-force stage, supports, consistent point loads (force and
-//!   moment) and follower pressure, and dynamic relaxation for static answers.
+//! - [`shapes`]: those shape functions on a body's initial surface, at any point;
+//! - [`kinematics`]: mid-surface and director interpolation at a stress point, strains and their rates,
+//!   finite rotations.
 //!
-//! Its stages are scheduled only for scenes with shell bodies; nothing here runs for a fluid-only scene.
-//! The derivation is in `docs/theory/shell.md`.
+//! Bodies and materials:
+//! - [`body`]: the shell body's per-particle state ([`ShellData`]) and how it is built from a mesh;
+//! - [`material`]: the elastic material and a body's settings ([`ShellParams`]);
+//! - [`constitutive`]: the constitutive interface ([`ShellLaw`]) with per-stress-point history, trial and
+//!   commit, the linear-elastic law and the viscosity.
+//!
+//! Stages (one piece of physics each):
+//! - [`stage`]: the internal forces and the rotation update ([`ShellStage`]);
+//! - [`loads`]: consistent point forces and moments, follower pressure;
+//! - [`support`]: held components, their reactions and the work they do ([`ShellSupport`]);
+//! - [`relaxation`]: dynamic relaxation for static answers ([`ShellRelaxation`]);
+//! - [`newton`]: static equilibrium by Newton's method ([`ShellNewton`]).
+//!
+//! [`shell`] gathers the public types under one path. Its stages are scheduled only for scenes with shell
+//! bodies; nothing here runs for a fluid-only scene. The derivation is in `docs/theory/shell.md`.
 
+pub mod body;
+pub mod constitutive;
+pub mod kinematics;
+pub mod loads;
+pub mod material;
 pub mod mesh;
 pub mod mls;
 pub mod newton;
+pub mod relaxation;
+pub mod shapes;
 pub mod shell;
+pub mod stage;
+pub mod support;
 
+pub use constitutive::{LinearElastic, PointHistory, ShellLaw};
 pub use mesh::ShellMesh;
 pub use newton::ShellNewton;
 pub use shell::{

@@ -17,9 +17,11 @@
 //! nothing; the update is applied at the next step's drift. Until every load's ramp is done the state is
 //! held (the answer is the static one for the final loads).
 
-use crate::shell::{
-    orthonormalise, rodrigues, tangent_frame, ShellData, ShellError, ShellParams, ShellStage, ShellSupport,
-};
+use crate::body::{ShellData, ShellError};
+use crate::kinematics::{orthonormalise, rodrigues, tangent_frame};
+use crate::material::ShellParams;
+use crate::stage::ShellStage;
+use crate::support::ShellSupport;
 use sph_core::stage::{Access, EnergyShare, SimError, Stage, StepCtx};
 use sph_core::world::{BodyId, World};
 use sph_core::{reduce, Mat3, Vec3};

@@ -1,0 +1,106 @@
+//! A shell body: its per-particle state ([`ShellData`]: frames, rotations, rotary inertia, areas, thickness,
+//! the triangles of the particle mesh, and the committed history of the constitutive law), how one is built
+//! from a mesh ([`shell_body`]), and why building can fail ([`ShellError`]).
+
+use crate::constitutive::PointHistory;
+use crate::material::ShellParams;
+use crate::mls;
+use sph_core::particles::{FieldRef, ParticleSet};
+use sph_core::world::{Body, BodyData, BodyKind};
+use sph_core::{Mat3, Vec3};
+use std::any::Any;
+
+/// Why a shell cannot be built.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ShellError {
+    #[error("{0}")]
+    Mesh(#[from] crate::mesh::MeshError),
+    #[error(
+        "stress point {point} (at {x:.4e}, {y:.4e}, {z:.4e}): {source}; refine the mesh or raise the smoothing ratio"
+    )]
+    Mls { point: usize, x: f64, y: f64, z: f64, source: mls::MlsError },
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// A shell body's per-particle state (allocated only for shell bodies).
+#[derive(Clone, Debug)]
+pub struct ShellData {
+    pub initial_position: Vec<Vec3>,
+    pub displacement: Vec<Vec3>,
+    /// Initial unit normal n₀.
+    pub normal0: Vec<Vec3>,
+    /// Current pseudo-normal d = Q n₀.
+    pub director: Vec<Vec3>,
+    /// Rotation from the initial to the current configuration.
+    pub rotation: Vec<Mat3>,
+    pub angular_velocity: Vec<Vec3>,
+    pub angular_acceleration: Vec<Vec3>,
+    /// Rotary inertia (after scaling), kg·m².
+    pub inertia: Vec<f64>,
+    /// Initial area, m².
+    pub area: Vec<f64>,
+    /// Current thickness (from the plane-stress through-thickness strain), m.
+    pub thickness: Vec<f64>,
+    pub triangles: Vec<[u32; 3]>,
+    /// ‖internal forces‖ at the last evaluation (the scale of the residual in dynamic relaxation).
+    pub internal_force_norm: f64,
+    /// The constitutive law's committed per-stress-point history (empty for the elastic law). It lives on
+    /// the body, not in the stage, so that every evaluation of this body (the internal-force stage and the
+    /// Newton solver's probe) reads the same committed state; only the internal-force stage commits it.
+    pub history: PointHistory,
+}
+
+impl BodyData for ShellData {
+    fn fields(&self) -> Vec<(&'static str, FieldRef<'_>)> {
+        vec![
+            ("displacement", FieldRef::Vector(&self.displacement)),
+            ("normal", FieldRef::Vector(&self.director)),
+            ("angular_velocity", FieldRef::Vector(&self.angular_velocity)),
+            ("thickness", FieldRef::Scalar(&self.thickness)),
+        ]
+    }
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+    fn as_any_mut(&mut self) -> &mut dyn Any {
+        self
+    }
+}
+
+/// A shell body from a mesh: particle masses ρ h A, rotary inertia, frames.
+pub fn shell_body(
+    name: &str,
+    mesh: &crate::mesh::ShellMesh,
+    spacing: f64,
+    params: &ShellParams,
+) -> Result<Body, ShellError> {
+    mesh.validate()?;
+    let area = mesh.particle_areas();
+    let h = params.thickness;
+    let rho = params.material.density;
+    let n = mesh.len();
+    let mut particles = ParticleSet::new(mesh.position.clone(), 0.0, rho);
+    particles.volume = area.iter().map(|a| a * h).collect();
+    particles.mass = area.iter().map(|a| a * h * rho).collect();
+    let s = params.inertia_factor(spacing);
+    let data = ShellData {
+        initial_position: mesh.position.clone(),
+        displacement: vec![Vec3::zeros(); n],
+        normal0: mesh.normal.clone(),
+        director: mesh.normal.clone(),
+        rotation: vec![Mat3::identity(); n],
+        angular_velocity: vec![Vec3::zeros(); n],
+        angular_acceleration: vec![Vec3::zeros(); n],
+        inertia: area.iter().map(|a| rho * h * h * h / 12.0 * a * s).collect(),
+        area,
+        thickness: vec![h; n],
+        triangles: mesh.triangles.clone(),
+        internal_force_norm: 0.0,
+        history: PointHistory::default(),
+    };
+    let mut body = Body::new(name, BodyKind::Shell, particles, spacing);
+    body.smoothing_length = params.smoothing_ratio * spacing;
+    body.data = Some(Box::new(data));
+    Ok(body)
+}

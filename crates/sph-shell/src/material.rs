@@ -1,0 +1,134 @@
+//! A shell body's material and settings: the isotropic elastic material ([`ShellMaterial`]), how the rotary
+//! inertia is set ([`RotaryInertia`]), and the numerical and physical settings of one body ([`ShellParams`]),
+//! with the wave speeds and stiffness factors derived from them (used by the time-step limits, the fictitious
+//! masses and the elastic law of [`crate::constitutive`]).
+
+/// An isotropic linear-elastic shell material.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShellMaterial {
+    /// kg/m³.
+    pub density: f64,
+    /// Young's modulus, Pa.
+    pub young: f64,
+    pub poisson: f64,
+    /// Transverse shear correction factor k (5/6 by default).
+    pub shear_factor: f64,
+}
+
+impl ShellMaterial {
+    /// Plane-stress modulus E/(1 − ν²).
+    pub fn plane_modulus(&self) -> f64 {
+        self.young / (1.0 - self.poisson * self.poisson)
+    }
+    pub fn shear_modulus(&self) -> f64 {
+        self.young / (2.0 * (1.0 + self.poisson))
+    }
+    /// Membrane wave speed √(E/(ρ(1 − ν²))).
+    pub fn membrane_speed(&self) -> f64 {
+        (self.plane_modulus() / self.density).sqrt()
+    }
+}
+
+/// How the rotary inertia is set.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RotaryInertia {
+    /// I = ρ h³/12 per unit area: the physical value.
+    Physical,
+    /// The physical value times a factor ≥ 1.
+    Scaled(f64),
+    /// The smallest factor that makes the rotational time-step limit no tighter than the membrane one
+    /// (for thin shells this can be large; it slows the rotational dynamics, which is harmless for static
+    /// answers and changes the highest frequencies of dynamic ones).
+    Auto,
+}
+
+/// Numerical and physical settings of one shell body.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShellParams {
+    pub material: ShellMaterial,
+    /// Initial thickness, m.
+    pub thickness: f64,
+    /// Stress points at triangle barycentres (true, the paper's choice) or nodal integration (false).
+    pub stress_points: bool,
+    /// Smoothing length over spacing (MLS support radius 2h).
+    pub smoothing_ratio: f64,
+    /// Monaghan-type viscosity on membrane, shear and bending resultants: linear (α) and quadratic (β).
+    pub alpha: f64,
+    pub beta: f64,
+    pub rotary_inertia: RotaryInertia,
+    /// Shear stabilisation c: the transverse shear stiffness is k G h · h²/(h² + c ℓ²) (ℓ = spacing), which
+    /// removes shear locking of thin shells and tends to the exact value as ℓ → 0. 0 switches it off.
+    pub shear_stabilisation: f64,
+    /// Fictitious masses for dynamic relaxation (static answers only): the in-plane translational mass is
+    /// raised so that in-plane waves travel at the transverse shear speed, and the rotary inertia so that
+    /// rotations do not limit the step further (for thick shells, h > Δx, the bending–rotation limit can
+    /// still be the tighter one).
+    /// The path to equilibrium is then not physical; the equilibrium is unchanged.
+    pub relaxation_masses: bool,
+    /// Director hourglass control c: a penalty ½ c (D/ℓ²) Σ_i A_i |Q_i c_i − d^h(X_i)|² on the difference
+    /// between each particle's (rotated) director and the MLS-interpolated director field at that particle. It vanishes for
+    /// fields the interpolation reproduces (O(ℓ²) for smooth ones) and stiffens the sawtooth director modes
+    /// that the smoothing of the MLS fit hides from the stress points. 0 (the default) switches it off.
+    /// The residual is measured against the rotated interpolant of the initial normals, so curved shells
+    /// start unstressed and rigid rotations cost nothing.
+    pub hourglass: f64,
+}
+
+impl ShellParams {
+    /// Defaults for a material and thickness (see `docs/scenarios.md` for why these values).
+    pub fn new(material: ShellMaterial, thickness: f64) -> Self {
+        Self {
+            material,
+            thickness,
+            stress_points: true,
+            smoothing_ratio: 1.0,
+            alpha: 0.1,
+            beta: 0.0,
+            rotary_inertia: RotaryInertia::Physical,
+            shear_stabilisation: 0.1,
+            relaxation_masses: false,
+            hourglass: 0.0,
+        }
+    }
+    /// Transverse shear wave speed with the stabilised modulus.
+    pub fn shear_speed(&self, spacing: f64) -> f64 {
+        (self.shear_stiffness(spacing) / self.material.density).sqrt()
+    }
+    /// Factor on the in-plane translational mass (1 unless `relaxation_masses`).
+    pub fn inplane_mass_factor(&self, spacing: f64) -> f64 {
+        if self.relaxation_masses {
+            (self.material.membrane_speed() / self.shear_speed(spacing)).powi(2).max(1.0)
+        } else {
+            1.0
+        }
+    }
+    /// The fastest in-plane wave speed the integrator sees.
+    pub fn effective_membrane_speed(&self, spacing: f64) -> f64 {
+        self.material.membrane_speed() / self.inplane_mass_factor(spacing).sqrt()
+    }
+    /// Effective transverse shear modulus k G · h²/(h² + c ℓ²).
+    pub fn shear_stiffness(&self, spacing: f64) -> f64 {
+        let h = self.thickness;
+        self.material.shear_factor * self.material.shear_modulus() * h * h
+            / (h * h + self.shear_stabilisation * spacing * spacing)
+    }
+    /// The rotary-inertia factor s for a spacing.
+    pub fn inertia_factor(&self, spacing: f64) -> f64 {
+        let auto = || {
+            let cs2 = self.shear_speed(spacing).powi(2);
+            let c2 = self.effective_membrane_speed(spacing).powi(2);
+            // shear-rotation limit h√s/(√3 c_s) and bending-rotation limit ℓ√s/c_m both ≥ ℓ/c
+            let shear = 3.0 * cs2 * spacing * spacing / (self.thickness * self.thickness * c2);
+            let bending = self.material.membrane_speed().powi(2) / c2;
+            shear.max(bending).max(1.0)
+        };
+        if self.relaxation_masses {
+            return auto();
+        }
+        match self.rotary_inertia {
+            RotaryInertia::Physical => 1.0,
+            RotaryInertia::Scaled(s) => s,
+            RotaryInertia::Auto => auto(),
+        }
+    }
+}

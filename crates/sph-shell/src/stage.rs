@@ -1,0 +1,698 @@
+//! The shell's internal-force stage ([`ShellStage`]; Combescure, Maurel & Potapov 2008, §1.3): a
+//! total-Lagrangian MLS SPH Mindlin–Reissner shell with stress points, and the integration of its rotations.
+//! The derivation, and where it departs from the paper's text, is in `docs/theory/shell.md`.
+//!
+//! State per particle: mid-surface position x and velocity (in the body's `ParticleSet`), and in
+//! [`ShellData`] the rotation Q taking the initial normal n₀ to the current pseudo-normal (director)
+//! d = Q n₀, the angular velocity ω (kept perpendicular to d: two rotational dof, no drilling), rotary
+//! inertia, area and thickness.
+//!
+//! Stress points sit at the barycentres of the particle mesh's triangles (or, without stress points, at the
+//! particles: nodal integration). Each carries MLS shape functions Φ_j and their gradients Φ_{j,α} in the
+//! tangent coordinates of its initial local frame, computed once. A step evaluates at every stress point
+//!
+//! a_α = Σ Φ_{j,α} x_j,  d = Σ Φ_j d_j,  d_{,α} = Σ Φ_{j,α} d_j,
+//!
+//! the Green–Lagrange membrane, transverse shear and bending strains
+//!
+//! ε_αβ = ½(a_α·a_β − A_α·A_β),  γ_α = a_α·d − A_α·D,  κ_αβ = ½(a_α·d_{,β} + a_β·d_{,α}) − (same at t = 0),
+//!
+//! turned into an orthonormal frame of the initial tangent plane ([`crate::kinematics`]); the constitutive
+//! law ([`ShellLaw`], by default [`crate::constitutive::LinearElastic`]: N = h C ε, T = k G h γ,
+//! M = h³/12 C κ) gives the resultants and the stored energy, the Monaghan-type viscosity adds its viscous
+//! parts. Forces and director forces are the exact derivatives of that energy, gathered from the stress
+//! points (the paper's eq. 21):
+//!
+//! f_i = −Σ_p A_p (N^{αβ} a_β + T^α d + M^{αβ} d_{,β}) Φ_{i,α}(p),
+//! g_i = −Σ_p A_p (T^α a_α Φ_i(p) + M^{αβ} a_β Φ_{i,α}(p)),  torque m_i = d_i × g_i.
+//!
+//! Rotations are integrated like translations (kick–drift–kick): ω ← ω + Δt/2 · m/I, Q ← R(ω Δt) Q by
+//! Rodrigues' formula (eq. 20), re-orthonormalised every step.
+//!
+//! The law's per-stress-point history is committed in `after_kick`: the trial state written by the step's
+//! force evaluation at t_{n+1} becomes the committed one once the step has been taken. Any other evaluation
+//! ([`ShellStage::evaluate`] called by the Newton solver's probes, or the evaluation at t = 0) only writes
+//! the stage's trial buffer.
+
+use crate::body::{ShellData, ShellError};
+use crate::constitutive::{LinearElastic, PointHistory, PointInput, Resultants, ShellLaw, Viscosity};
+use crate::kinematics::{
+    interpolate, largest_curvature, orthonormalise, rodrigues, strain_rates, strains, Entry, Kin, Reference,
+};
+use crate::material::ShellParams;
+use crate::shapes::{transpose, ShapeSearch};
+use nalgebra::Matrix2;
+use rayon::prelude::*;
+use sph_core::particles::ParticleSet;
+use sph_core::stage::{Access, EnergyShare, SimError, Stage, StepCtx, StepLimit};
+use sph_core::world::{BodyId, World};
+use sph_core::{reduce, Mat3, Vec3};
+use std::sync::Arc;
+
+/// Per stress point results of one evaluation.
+#[derive(Clone, Copy, Debug, Default)]
+struct Flux {
+    /// A_p × (P₁, P₂, q, R₁, R₂).
+    f: [Vec3; 5],
+    /// membrane, shear, bending energy; dissipated power; through-thickness strain
+    energy: [f64; 3],
+    power: f64,
+    e33: f64,
+    /// Largest principal curvature of the current surface here.
+    curvature: f64,
+}
+
+/// Nodal MLS interpolation at the particles, for the hourglass control: particle i's Φ_j(X_i), the
+/// transpose, and the interpolated initial director c_i = Σ_j Φ_j(X_i) n₀_j.
+#[derive(Clone, Debug)]
+struct Nodal {
+    start: Vec<u32>,
+    entries: Vec<(u32, f64)>,
+    adj_start: Vec<u32>,
+    adj: Vec<(u32, f64)>,
+    /// c_i: the hourglass residual is r_i = Q_i c_i − Σ_j Φ_j(X_i) d_j, zero at t = 0 and under rigid
+    /// rotations on any shell.
+    reference: Vec<Vec3>,
+}
+
+/// The shell's internal forces and the integration of its rotations.
+pub struct ShellStage {
+    name: String,
+    body: BodyId,
+    params: ShellParams,
+    spacing: f64,
+    law: Arc<dyn ShellLaw>,
+    viscosity: Option<Viscosity>,
+    area: Vec<f64>,
+    reference: Vec<Reference>,
+    start: Vec<u32>,
+    entries: Vec<Entry>,
+    /// For each particle, the (stress point, entry) pairs that involve it, in a fixed order.
+    adj_start: Vec<u32>,
+    adj: Vec<(u32, u32)>,
+    flux: Vec<Flux>,
+    /// The law's trial history, point by point: `stride` values per stress point (the law's width, at
+    /// least 1 so that the buffer splits into one chunk per point).
+    trial: Vec<f64>,
+    stride: usize,
+    nodal: Nodal,
+    residual: Vec<Vec3>,
+    energy: [f64; 4],
+    dissipated: f64,
+    orthonormality: f64,
+    /// Largest principal curvature of the initial surface over the stress points, 1/m.
+    curvature: f64,
+    /// The same on the current surface, at the last evaluation.
+    current_curvature: f64,
+}
+
+impl std::fmt::Debug for ShellStage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ShellStage").field("name", &self.name).field("stress_points", &self.area.len()).finish()
+    }
+}
+
+/// The stress points of a shell body: (position, normal, weight) at the triangles' barycentres, or at the
+/// particles with nodal integration.
+fn stress_point_sites(data: &ShellData, stress_points: bool) -> Vec<(Vec3, Vec3, f64)> {
+    let (x0, n0) = (&data.initial_position, &data.normal0);
+    if stress_points {
+        data.triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|k| x0[k as usize]);
+                let nrm: Vec3 = t.iter().map(|&k| n0[k as usize]).sum();
+                ((a + b + c) / 3.0, nrm.normalize(), 0.5 * (b - a).cross(&(c - a)).norm())
+            })
+            .collect()
+    } else {
+        (0..x0.len()).map(|i| (x0[i], n0[i], data.area[i])).collect()
+    }
+}
+
+/// Each stress point's support and shape functions, in CSR form, and its reference quantities.
+fn stress_point_supports(
+    pts: &[(Vec3, Vec3, f64)],
+    search: &ShapeSearch,
+    x0: &[Vec3],
+    n0: &[Vec3],
+) -> Result<(Vec<u32>, Vec<Entry>, Vec<Reference>), ShellError> {
+    let built: Vec<Result<(Vec<Entry>, Reference), ShellError>> = pts
+        .par_iter()
+        .enumerate()
+        .map(|(p, &(xp, np, _))| {
+            let (js, shapes) = search.at(xp, &np, p)?;
+            let entries: Vec<Entry> =
+                js.iter().zip(&shapes).map(|(&particle, &shape)| Entry { particle, shape }).collect();
+            let k = interpolate(&entries, x0, n0);
+            let g = Matrix2::new(k.a[0].dot(&k.a[0]), k.a[0].dot(&k.a[1]), k.a[1].dot(&k.a[0]), k.a[1].dot(&k.a[1]));
+            let eig = g.symmetric_eigen();
+            let lambda = eig.eigenvectors
+                * Matrix2::from_diagonal(&eig.eigenvalues.map(|v| 1.0 / v.sqrt()))
+                * eig.eigenvectors.transpose();
+            Ok((entries, Reference { a: k.a, d: k.d, da: k.da, lambda }))
+        })
+        .collect();
+    let mut start = vec![0u32];
+    let mut entries = Vec::new();
+    let mut reference = Vec::new();
+    for r in built {
+        let (e, rf) = r?;
+        entries.extend(e);
+        start.push(entries.len() as u32);
+        reference.push(rf);
+    }
+    Ok((start, entries, reference))
+}
+
+impl Nodal {
+    /// The nodal interpolation of `count` particles (all of them with hourglass control, none without: a
+    /// scene pays for what it uses) among `n`.
+    fn new(search: &ShapeSearch, x0: &[Vec3], n0: &[Vec3], count: usize) -> Result<Self, ShellError> {
+        let n = x0.len();
+        let nodal: Vec<Result<Vec<(u32, f64)>, ShellError>> = (0..count)
+            .into_par_iter()
+            .map(|i| {
+                let (js, shapes) = search.at(x0[i], &n0[i], i)?;
+                Ok(js.into_iter().zip(&shapes).map(|(j, s)| (j, s.phi)).collect())
+            })
+            .collect();
+        let mut start = vec![0u32];
+        let mut entries = Vec::new();
+        for r in nodal {
+            entries.extend(r?);
+            start.push(entries.len() as u32);
+        }
+        if count == 0 {
+            start = vec![0u32; n + 1];
+        }
+        let (adj_start, adj) = transpose(&start, |e| entries[e].0, n);
+        let adj: Vec<(u32, f64)> = adj.into_iter().map(|(i, e)| (i, entries[e as usize].1)).collect();
+        let reference: Vec<Vec3> = (0..n)
+            .map(|i| {
+                entries[start[i] as usize..start[i + 1] as usize].iter().map(|&(j, phi)| n0[j as usize] * phi).sum()
+            })
+            .collect();
+        Ok(Self { start, entries, adj_start, adj, reference })
+    }
+}
+
+impl ShellStage {
+    /// Builds the stress points and their shape functions on the body's current (initial) configuration,
+    /// with the linear-elastic law of `params`' material.
+    pub fn new(world: &World, body: BodyId, params: ShellParams) -> Result<Self, ShellError> {
+        let law = LinearElastic::new(&params, world.bodies[body].spacing);
+        Self::with_law(world, body, params, Arc::new(law))
+    }
+
+    /// The same with another constitutive law (the body's material in `params` still sets the masses, the
+    /// wave speeds of the time-step limits, the viscosity and the hourglass stiffness).
+    pub fn with_law(
+        world: &World,
+        body: BodyId,
+        params: ShellParams,
+        law: Arc<dyn ShellLaw>,
+    ) -> Result<Self, ShellError> {
+        let b = &world.bodies[body];
+        let data =
+            b.data::<ShellData>().ok_or_else(|| ShellError::Invalid(format!("body `{}` is not a shell", b.name)))?;
+        let (x0, n0) = (&data.initial_position, &data.normal0);
+        let pts = stress_point_sites(data, params.stress_points);
+        let search = ShapeSearch::new(x0, params.smoothing_ratio * b.spacing)?;
+        let (start, entries, reference) = stress_point_supports(&pts, &search, x0, n0)?;
+        // transpose: particle → (stress point, entry)
+        let n = x0.len();
+        let (adj_start, adj) = transpose(&start, |e| entries[e].particle, n);
+        let nodal_count = if params.hourglass > 0.0 { n } else { 0 };
+        let nodal = Nodal::new(&search, x0, n0, nodal_count)?;
+        // initial curvature b_αβ = A_α·D_,β (orthonormal components): membrane stiffness acts on the normal
+        // translation through it (a ring's breathing mode, ω = c_m/R)
+        let curvature = reference.iter().map(|r| largest_curvature(&r.lambda, &r.a, &r.da)).fold(0.0, f64::max);
+        let np = reference.len();
+        let stride = law.history().len().max(1);
+        Ok(Self {
+            name: format!("shell:{}", b.name),
+            body,
+            spacing: b.spacing,
+            viscosity: Viscosity::new(&params, b.spacing),
+            law,
+            area: pts.iter().map(|p| p.2).collect(),
+            reference,
+            start,
+            entries,
+            adj_start,
+            adj,
+            flux: vec![Flux::default(); np],
+            trial: vec![0.0; np * stride],
+            stride,
+            params,
+            nodal,
+            residual: vec![Vec3::zeros(); nodal_count],
+            energy: [0.0; 4],
+            dissipated: 0.0,
+            orthonormality: 0.0,
+            curvature,
+            current_curvature: curvature,
+        })
+    }
+
+    /// Number of stress points.
+    pub fn stress_point_count(&self) -> usize {
+        self.area.len()
+    }
+    /// Total support entries (shape functions stored).
+    pub fn entry_count(&self) -> usize {
+        self.entries.len()
+    }
+    /// The groups of particles whose dof enter one term of the energy together: each stress point's support
+    /// and, with hourglass control, each particle with the particles of its nodal interpolation. Two
+    /// particles couple in the stiffness only if they share a group.
+    pub(crate) fn coupling_groups(&self) -> Vec<Vec<u32>> {
+        let mut groups: Vec<Vec<u32>> = (0..self.area.len())
+            .map(|p| {
+                self.entries[self.start[p] as usize..self.start[p + 1] as usize].iter().map(|e| e.particle).collect()
+            })
+            .collect();
+        if self.params.hourglass > 0.0 {
+            let nd = &self.nodal;
+            for i in 0..nd.start.len() - 1 {
+                let mut g = vec![i as u32];
+                g.extend(nd.entries[nd.start[i] as usize..nd.start[i + 1] as usize].iter().map(|e| e.0));
+                groups.push(g);
+            }
+        }
+        groups
+    }
+    /// Strain energies (membrane, shear, bending, hourglass control) at the last evaluation.
+    pub fn strain_energies(&self) -> [f64; 4] {
+        self.energy
+    }
+    pub fn params(&self) -> &ShellParams {
+        &self.params
+    }
+    /// The constitutive law.
+    pub fn law(&self) -> &Arc<dyn ShellLaw> {
+        &self.law
+    }
+
+    /// Internal forces (into accelerations), torques (into angular accelerations), energies, and the law's
+    /// trial history (never committed here: see [`ShellStage::commit`]).
+    pub(crate) fn evaluate(&mut self, world: &mut World, dt: f64) {
+        let body = &mut world.bodies[self.body];
+        let data =
+            body.data.as_deref_mut().and_then(|d| d.as_any_mut().downcast_mut::<ShellData>()).expect("shell data");
+        let points = self.area.len();
+        if !self.law.history().is_empty() && !data.history.fits(&*self.law, points) {
+            data.history = PointHistory::new(&*self.law, points);
+        }
+        // 1. stress points
+        self.stress_points(&body.particles, data, dt);
+        // 2. hourglass residuals r_i = Q_i c_i − d^h(X_i)
+        let khg = self.hourglass(data);
+        // 3. gather at particles
+        let fnorm2 = self.gather(&mut body.particles, data, khg);
+        data.internal_force_norm = reduce::sum(fnorm2.len(), |i| fnorm2[i]).sqrt();
+        let flux = &self.flux;
+        for c in 0..3 {
+            self.energy[c] = reduce::sum(flux.len(), |p| flux[p].energy[c]);
+        }
+        // max is order independent: deterministic whatever the thread count
+        self.current_curvature = flux.par_iter().map(|f| f.curvature).reduce(|| 0.0, f64::max);
+        self.dissipated += dt * reduce::sum(flux.len(), |p| flux[p].power);
+    }
+
+    /// Pass 1, parallel over stress points: kinematics, strains (and rates), the law, the viscosity, fluxes.
+    fn stress_points(&mut self, particles: &ParticleSet, data: &ShellData, dt: f64) {
+        let (x, v) = (&particles.position, &particles.velocity);
+        let (dir, omega, history) = (&data.director, &data.angular_velocity, &data.history);
+        let (start, entries, reference, area) = (&self.start, &self.entries, &self.reference, &self.area);
+        let (law, viscosity) = (&*self.law, self.viscosity.as_ref());
+        let with_rates = viscosity.is_some() || law.needs_rates();
+        let width = law.history().len();
+        self.flux.par_iter_mut().zip(self.trial.par_chunks_mut(self.stride)).enumerate().with_min_len(256).for_each(
+            |(p, (out, trial))| {
+                let es = &entries[start[p] as usize..start[p + 1] as usize];
+                let k = interpolate(es, x, dir);
+                let r = &reference[p];
+                let strain = strains(&k, r);
+                let rate = with_rates.then(|| strain_rates(es, v, omega, dir, &k, r));
+                let input = PointInput { strain: &strain, rate: rate.as_ref(), dt };
+                let response = law.evaluate(&input, history.point(p), &mut trial[..width]);
+                let mut res = response.resultants;
+                let w = area[p];
+                let mut power = 0.0;
+                if let (Some(visc), Some(rate)) = (viscosity, &rate) {
+                    let (rv, density) = visc.resultants(rate);
+                    power = w * density;
+                    res.membrane += rv.membrane;
+                    res.shear += rv.shear;
+                    res.bending += rv.bending;
+                }
+                power += w * response.dissipation;
+                *out = Flux {
+                    f: fluxes(&k, &r.lambda, &res, w),
+                    energy: response.energy.map(|en| en * w),
+                    power,
+                    e33: response.thickness_strain,
+                    curvature: largest_curvature(&r.lambda, &k.a, &k.da),
+                };
+            },
+        );
+    }
+
+    /// Pass 2: the hourglass residuals and energy; returns the penalty stiffness (0 when off).
+    fn hourglass(&mut self, data: &ShellData) -> f64 {
+        let params = &self.params;
+        let h0 = params.thickness;
+        let khg =
+            params.hourglass * params.material.plane_modulus() * (h0 * h0 * h0 / 12.0) / (self.spacing * self.spacing);
+        if khg > 0.0 {
+            let (dir, rot, cref) = (&data.director, &data.rotation, &self.nodal.reference);
+            let (ns, ne) = (&self.nodal.start, &self.nodal.entries);
+            self.residual.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, r)| {
+                let mut dh = Vec3::zeros();
+                for &(j, phi) in &ne[ns[i] as usize..ns[i + 1] as usize] {
+                    dh += dir[j as usize] * phi;
+                }
+                *r = rot[i] * cref[i] - dh;
+            });
+            let (res, pa_area) = (&self.residual, &data.area);
+            self.energy[3] = 0.5 * khg * reduce::sum(res.len(), |i| pa_area[i] * res[i].norm_squared());
+        } else {
+            self.energy[3] = 0.0;
+        }
+        khg
+    }
+
+    /// Pass 3, parallel over particles: forces and torques gathered from the stress points (through the
+    /// transposed, fixed-order adjacency) and the hourglass terms, into accelerations; the thickness. Returns
+    /// |f_i|² per particle.
+    fn gather(&self, particles: &mut ParticleSet, data: &mut ShellData, khg: f64) -> Vec<f64> {
+        let h0 = self.params.thickness;
+        let (flux, entries, area) = (&self.flux, &self.entries, &self.area);
+        let (adj_start, adj) = (&self.adj_start, &self.adj);
+        let (res, nas, na, cref) = (&self.residual, &self.nodal.adj_start, &self.nodal.adj, &self.nodal.reference);
+        let (pa_area, rot, dir, inertia) = (&data.area, &data.rotation, &data.director, &data.inertia);
+        let mass = &particles.mass;
+        let (acc, alpha_out, thick) =
+            (&mut particles.acceleration, &mut data.angular_acceleration, &mut data.thickness);
+        acc.par_iter_mut()
+            .zip(alpha_out.par_iter_mut())
+            .zip(thick.par_iter_mut())
+            .enumerate()
+            .with_min_len(256)
+            .map(|(i, ((a, al), th))| {
+                let (mut f, mut g) = (Vec3::zeros(), Vec3::zeros());
+                let (mut ws, mut e33) = (0.0, 0.0);
+                for &(p, e) in &adj[adj_start[i] as usize..adj_start[i + 1] as usize] {
+                    let s = entries[e as usize].shape;
+                    let fl = &flux[p as usize];
+                    f -= fl.f[0] * s.dphi[0] + fl.f[1] * s.dphi[1];
+                    g -= fl.f[2] * s.phi + fl.f[3] * s.dphi[0] + fl.f[4] * s.dphi[1];
+                    let wt = s.phi.max(0.0) * area[p as usize];
+                    ws += wt;
+                    e33 += wt * fl.e33;
+                }
+                // the self term acts on the rotated reference e_i = Q_i c_i, which turns with particle i
+                let mut torque_self = Vec3::zeros();
+                if khg > 0.0 {
+                    for &(k, phi) in &na[nas[i] as usize..nas[i + 1] as usize] {
+                        g += res[k as usize] * (pa_area[k as usize] * phi * khg);
+                    }
+                    torque_self = (rot[i] * cref[i]).cross(&(res[i] * (-khg * pa_area[i])));
+                }
+                *a += f / mass[i];
+                *al += (dir[i].cross(&g) + torque_self) / inertia[i];
+                *th = h0 * (1.0 + if ws > 0.0 { e33 / ws } else { 0.0 });
+                f.norm_squared()
+            })
+            .collect()
+    }
+
+    /// Makes the trial history of the last evaluation the committed one (a no-op for laws without history).
+    /// Called once per accepted step, from `after_kick`; never by the Newton solver's probes.
+    pub(crate) fn commit(&self, world: &mut World) {
+        if self.law.history().is_empty() {
+            return;
+        }
+        shell_data(world, self.body).history.commit(&self.trial, self.stride);
+    }
+}
+
+/// A_p × (P₁, P₂, q, R₁, R₂) from orthonormal resultants, at kinematics `k` (`lambda` = Λ takes them back to
+/// covariant components of the ξ chart; §6).
+fn fluxes(k: &Kin, lambda: &Matrix2<f64>, res: &Resultants, w: f64) -> [Vec3; 5] {
+    let l = *lambda;
+    let nc = l * res.membrane * l;
+    let tc = l * res.shear;
+    let mc = l * res.bending * l;
+    let pa = |al: usize| {
+        (k.a[0] * nc[(al, 0)] + k.a[1] * nc[(al, 1)] + k.d * tc[al] + k.da[0] * mc[(al, 0)] + k.da[1] * mc[(al, 1)]) * w
+    };
+    let q = (k.a[0] * tc[0] + k.a[1] * tc[1]) * w;
+    let ra = |al: usize| (k.a[0] * mc[(al, 0)] + k.a[1] * mc[(al, 1)]) * w;
+    [pa(0), pa(1), q, ra(0), ra(1)]
+}
+
+pub(crate) fn shell_data(world: &mut World, body: BodyId) -> &mut ShellData {
+    world.bodies[body].data_mut::<ShellData>().expect("a shell stage acts on a shell body")
+}
+
+impl Stage for ShellStage {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn access(&self) -> Access {
+        Access { reads: vec![self.body], writes: vec![self.body] }
+    }
+    fn init(&mut self, world: &mut World) -> Result<(), SimError> {
+        let d = shell_data(world, self.body);
+        let dirs = &mut d.director;
+        let (q, n0) = (&d.rotation, &d.normal0);
+        dirs.par_iter_mut().enumerate().for_each(|(i, di)| *di = q[i] * n0[i]);
+        Ok(())
+    }
+    fn stable_dt(&self, world: &World) -> Option<StepLimit> {
+        let p = &self.params;
+        let ell = self.spacing;
+        let cm = p.effective_membrane_speed(ell);
+        let membrane = ell / cm;
+        let s = p.inertia_factor(ell);
+        let cs = p.shear_speed(ell);
+        // the rotary equation sees the physical bending stiffness: its limit uses the physical membrane speed
+        let rotation = (p.thickness * s.sqrt() / (3f64.sqrt() * cs)).min(ell * s.sqrt() / p.material.membrane_speed());
+        // with fictitious in-plane masses, the normal translation (physical mass) still feels the membrane
+        // stiffness through the curvature: ω = c_m κ
+        let kappa = self.curvature.max(self.current_curvature);
+        let curved = if p.relaxation_masses && kappa > 0.0 {
+            1.0 / (p.material.membrane_speed() * kappa)
+        } else {
+            f64::INFINITY
+        };
+        let name = &world.bodies[self.body].name;
+        let limits = [
+            (membrane, "shell membrane"),
+            (rotation, "shell rotation (shear)"),
+            (curved, "shell membrane through curvature (relaxation masses)"),
+        ];
+        let (dt, what) = limits.into_iter().min_by(|a, b| a.0.total_cmp(&b.0)).expect("three limits");
+        Some(StepLimit { dt, reason: format!("{what}, body {name}") })
+    }
+    fn after_drift(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
+        let dt = ctx.dt;
+        let b = &mut world.bodies[self.body];
+        let x = &b.particles.position;
+        let d = b.data.as_deref_mut().and_then(|d| d.as_any_mut().downcast_mut::<ShellData>()).expect("shell data");
+        let (n0, x0) = (&d.normal0, &d.initial_position);
+        let alpha = &d.angular_acceleration;
+        d.displacement.par_iter_mut().enumerate().for_each(|(i, u)| *u = x[i] - x0[i]);
+        let err = d
+            .angular_velocity
+            .par_iter_mut()
+            .zip(d.rotation.par_iter_mut())
+            .zip(d.director.par_iter_mut())
+            .enumerate()
+            .with_min_len(1024)
+            .map(|(i, ((w, q), di))| {
+                *w += alpha[i] * (0.5 * dt);
+                *w -= *di * w.dot(di);
+                *q = rodrigues(&(*w * dt)) * *q;
+                orthonormalise(q);
+                *di = *q * n0[i];
+                (q.transpose() * *q - Mat3::identity()).abs().max()
+            })
+            .reduce(|| 0.0, f64::max);
+        self.orthonormality = self.orthonormality.max(err);
+        Ok(())
+    }
+    fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
+        shell_data(world, self.body).angular_acceleration.par_iter_mut().for_each(|a| *a = Vec3::zeros());
+        self.evaluate(world, ctx.dt);
+        Ok(())
+    }
+    fn after_kick(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
+        let d = shell_data(world, self.body);
+        let (alpha, dir) = (&d.angular_acceleration, &d.director);
+        d.angular_velocity.par_iter_mut().enumerate().for_each(|(i, w)| {
+            *w += alpha[i] * (0.5 * ctx.dt);
+            *w -= dir[i] * w.dot(&dir[i]);
+        });
+        // the step is taken: its evaluation at t_{n+1} becomes the committed history
+        self.commit(world);
+        Ok(())
+    }
+    fn energy(&self, world: &World) -> EnergyShare {
+        let d = world.bodies[self.body].data::<ShellData>().expect("shell data");
+        let w = &d.angular_velocity;
+        let kinetic = reduce::sum(w.len(), |i| 0.5 * d.inertia[i] * w[i].norm_squared());
+        EnergyShare { kinetic, internal: self.energy.iter().sum(), dissipated: self.dissipated, external_work: 0.0 }
+    }
+    fn monitors(&self, _world: &World) -> Vec<(String, f64)> {
+        let n = &self.name;
+        vec![
+            (format!("{n}:strain_membrane"), self.energy[0]),
+            (format!("{n}:strain_shear"), self.energy[1]),
+            (format!("{n}:strain_bending"), self.energy[2]),
+            (format!("{n}:strain_hourglass"), self.energy[3]),
+            (format!("{n}:viscous_dissipation"), self.dissipated),
+            (format!("{n}:rotation_orthonormality_error"), self.orthonormality),
+        ]
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::body::shell_body;
+    use crate::material::ShellMaterial;
+    use crate::mesh::ShellMesh;
+
+    /// A 1 × 0.6 plate at spacing 0.1 with hourglass control, and its stage.
+    pub(crate) fn setup(stress_points: bool) -> (World, ShellStage) {
+        let mesh =
+            ShellMesh::rectangle(Vec3::zeros(), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 0.6, 0.0), 0.1).unwrap();
+        let mat = ShellMaterial { density: 1000.0, young: 1e6, poisson: 0.3, shear_factor: 5.0 / 6.0 };
+        let mut params = ShellParams::new(mat, 0.05);
+        params.alpha = 0.0;
+        params.stress_points = stress_points;
+        params.hourglass = 0.5;
+        let mut world = World::new(3);
+        world.bodies.push(shell_body("s", &mesh, 0.1, &params).unwrap());
+        let stage = ShellStage::new(&world, 0, params).unwrap();
+        (world, stage)
+    }
+
+    fn energy_and_forces(world: &mut World, stage: &mut ShellStage) -> (f64, Vec<Vec3>, Vec<Vec3>) {
+        for a in world.bodies[0].particles.acceleration.iter_mut() {
+            *a = Vec3::zeros();
+        }
+        stage.forces(world, &StepCtx { time: 0.0, dt: 0.0, step: 0 }).unwrap();
+        let b = &world.bodies[0];
+        let d = b.data::<ShellData>().unwrap();
+        let f = (0..b.particles.len()).map(|i| b.particles.acceleration[i] * b.particles.mass[i]).collect();
+        let m = (0..b.particles.len()).map(|i| d.angular_acceleration[i] * d.inertia[i]).collect();
+        (stage.energy.iter().sum(), f, m)
+    }
+
+    fn deform(world: &mut World, s: f64) {
+        let b = &mut world.bodies[0];
+        let d = b.data.as_deref_mut().and_then(|d| d.as_any_mut().downcast_mut::<ShellData>()).unwrap();
+        for i in 0..b.particles.len() {
+            let x = d.initial_position[i];
+            b.particles.position[i] =
+                x + Vec3::new(0.01 * (3.0 * x.y).sin(), 0.02 * x.x * x.y, 0.05 * x.x * x.x + 0.01 * (5.0 * x.y).cos())
+                    * s;
+            d.rotation[i] = rodrigues(&(Vec3::new(0.1 * x.y, -0.2 * x.x, 0.0) * s));
+            d.director[i] = d.rotation[i] * d.normal0[i];
+        }
+    }
+
+    #[test]
+    fn forces_and_torques_are_the_energy_gradient() {
+        for sp in [true, false] {
+            let (mut world, mut stage) = setup(sp);
+            deform(&mut world, 1.0);
+            let (_, f, m) = energy_and_forces(&mut world, &mut stage);
+            let eps = 1e-6;
+            for i in [0usize, 7, 30, 50] {
+                for c in 0..3 {
+                    let x0 = world.bodies[0].particles.position[i];
+                    world.bodies[0].particles.position[i][c] = x0[c] + eps;
+                    let (up, _, _) = energy_and_forces(&mut world, &mut stage);
+                    world.bodies[0].particles.position[i][c] = x0[c] - eps;
+                    let (um, _, _) = energy_and_forces(&mut world, &mut stage);
+                    world.bodies[0].particles.position[i] = x0;
+                    let fd = -(up - um) / (2.0 * eps);
+                    assert!(
+                        (fd - f[i][c]).abs() < 1e-5 * (1.0 + f[i].norm()),
+                        "sp {sp} force {i} {c}: fd {fd} vs {}",
+                        f[i][c]
+                    );
+                    // rotate the director of i by eps about axis c
+                    let mut th = Vec3::zeros();
+                    th[c] = eps;
+                    let set = |world: &mut World, q: Mat3| {
+                        let d = world.bodies[0].data_mut::<ShellData>().unwrap();
+                        d.rotation[i] = q;
+                        d.director[i] = q * d.normal0[i];
+                    };
+                    let q0 = world.bodies[0].data::<ShellData>().unwrap().rotation[i];
+                    set(&mut world, rodrigues(&th) * q0);
+                    let (up, _, _) = energy_and_forces(&mut world, &mut stage);
+                    set(&mut world, rodrigues(&-th) * q0);
+                    let (um, _, _) = energy_and_forces(&mut world, &mut stage);
+                    set(&mut world, q0);
+                    let fd = -(up - um) / (2.0 * eps);
+                    assert!(
+                        (fd - m[i][c]).abs() < 1e-5 * (1.0 + m[i].norm()),
+                        "sp {sp} torque {i} {c}: fd {fd} vs {}",
+                        m[i][c]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rigid_motion_is_stress_free() {
+        let (mut world, mut stage) = setup(true);
+        let q = rodrigues(&Vec3::new(0.3, -0.7, 1.1));
+        let b = &mut world.bodies[0];
+        let d = b.data.as_deref_mut().and_then(|d| d.as_any_mut().downcast_mut::<ShellData>()).unwrap();
+        for i in 0..d.initial_position.len() {
+            b.particles.position[i] = q * d.initial_position[i] + Vec3::new(1.0, 2.0, 3.0);
+            d.rotation[i] = q;
+            d.director[i] = q * d.normal0[i];
+        }
+        let (u, f, m) = energy_and_forces(&mut world, &mut stage);
+        assert!(u.abs() < 1e-20, "{u}");
+        let fmax = f.iter().chain(&m).map(|v| v.norm()).fold(0.0, f64::max);
+        assert!(fmax < 1e-9, "{fmax}");
+    }
+
+    #[test]
+    fn curved_shell_starts_unstressed_and_rotates_freely() {
+        let mesh = ShellMesh::revolution(Vec3::zeros(), 2, (0.0, 1.5), 6, 0.1, |s| (0.5, 0.6 * s, 1.0, 0.0)).unwrap();
+        let mat = ShellMaterial { density: 1000.0, young: 1e6, poisson: 0.3, shear_factor: 5.0 / 6.0 };
+        let mut params = ShellParams::new(mat, 0.02);
+        params.hourglass = 1.0;
+        let mut world = World::new(3);
+        world.bodies.push(shell_body("c", &mesh, 0.1, &params).unwrap());
+        let mut stage = ShellStage::new(&world, 0, params).unwrap();
+        let (u0, f0, m0) = energy_and_forces(&mut world, &mut stage);
+        let q = rodrigues(&Vec3::new(0.4, 0.9, -0.3));
+        let b = &mut world.bodies[0];
+        let d = b.data.as_deref_mut().and_then(|d| d.as_any_mut().downcast_mut::<ShellData>()).unwrap();
+        for i in 0..d.initial_position.len() {
+            b.particles.position[i] = q * d.initial_position[i];
+            d.rotation[i] = q;
+            d.director[i] = q * d.normal0[i];
+        }
+        let (u1, f1, m1) = energy_and_forces(&mut world, &mut stage);
+        for (u, f, m) in [(u0, f0, m0), (u1, f1, m1)] {
+            assert!(u.abs() < 1e-18, "{u}");
+            let fmax = f.iter().chain(&m).map(|v| v.norm()).fold(0.0, f64::max);
+            assert!(fmax < 1e-9, "{fmax}");
+        }
+    }
+}
