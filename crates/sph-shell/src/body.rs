@@ -5,6 +5,7 @@
 use crate::constitutive::PointHistory;
 use crate::material::ShellParams;
 use crate::mls;
+use rayon::prelude::*;
 use sph_core::particles::{FieldRef, ParticleSet};
 use sph_core::world::{Body, BodyData, BodyKind};
 use sph_core::{Mat3, Vec3};
@@ -103,4 +104,18 @@ pub fn shell_body(
     body.smoothing_length = params.smoothing_ratio * spacing;
     body.data = Some(Box::new(data));
     Ok(body)
+}
+
+impl ShellData {
+    /// The first particle whose angular velocity, rotation or thickness (checked in that order) is not
+    /// finite, and that field's name (the schedule checks the kinematic fields of the [`ParticleSet`]).
+    pub fn first_non_finite(&self) -> Option<(usize, &'static str)> {
+        let bad = |v: &[f64]| v.iter().any(|x| !x.is_finite());
+        let fields = [
+            ("angular_velocity", self.angular_velocity.par_iter().position_first(|w| bad(w.as_slice()))),
+            ("rotation", self.rotation.par_iter().position_first(|q| bad(q.as_slice()))),
+            ("thickness", self.thickness.par_iter().position_first(|h| !h.is_finite())),
+        ];
+        fields.into_iter().find_map(|(name, i)| i.map(|i| (i, name)))
+    }
 }

@@ -437,6 +437,18 @@ impl ShellStage {
         }
         shell_data(world, self.body).history.commit(&self.trial, self.stride);
     }
+
+    /// Stops the run on a non-finite rotation, angular velocity or thickness of this body, naming the first
+    /// particle and field (the schedule's own check sees only the particle set).
+    fn check_finite(&self, world: &World, time: f64) -> Result<(), SimError> {
+        let b = &world.bodies[self.body];
+        match b.data::<ShellData>().expect("shell data").first_non_finite() {
+            None => Ok(()),
+            Some((particle, field)) => {
+                Err(SimError::NonFinite { time, body: b.name.clone(), particle, field: field.into() })
+            }
+        }
+    }
 }
 
 /// A_p × (P₁, P₂, q, R₁, R₂) from orthonormal resultants, at kinematics `k` (`lambda` = Λ takes them back to
@@ -523,7 +535,7 @@ impl Stage for ShellStage {
             })
             .reduce(|| 0.0, f64::max);
         self.orthonormality = self.orthonormality.max(err);
-        Ok(())
+        self.check_finite(world, ctx.time)
     }
     fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
         shell_data(world, self.body).angular_acceleration.par_iter_mut().for_each(|a| *a = Vec3::zeros());
@@ -539,7 +551,7 @@ impl Stage for ShellStage {
         });
         // the step is taken: its evaluation at t_{n+1} becomes the committed history
         self.commit(world);
-        Ok(())
+        self.check_finite(world, ctx.time)
     }
     fn energy(&self, world: &World) -> EnergyShare {
         let d = world.bodies[self.body].data::<ShellData>().expect("shell data");
@@ -694,5 +706,48 @@ pub(crate) mod tests {
             let fmax = f.iter().chain(&m).map(|v| v.norm()).fold(0.0, f64::max);
             assert!(fmax < 1e-9, "{fmax}");
         }
+    }
+
+    /// A shell whose translations are all held (so no NaN can reach the particle set) with a particle of zero
+    /// rotary inertia: its angular acceleration 0/0 is NaN from the first evaluation on.
+    fn held_plate_with_a_bad_particle() -> (World, sph_core::schedule::Schedule) {
+        use sph_core::ballistic::Selection;
+        use sph_core::schedule::{Schedule, TimeStepPolicy};
+        let (mut world, stage) = setup(true);
+        world.bodies[0].data_mut::<ShellData>().unwrap().inertia[5] = 0.0;
+        let support = crate::support::ShellSupport::new("hold", 0, Selection::All, [true; 3], [false; 3]);
+        let dt = stage.stable_dt(&world).unwrap().dt * 0.5;
+        (world, Schedule::new(vec![Box::new(stage), Box::new(support)], TimeStepPolicy::Fixed { dt }))
+    }
+
+    #[test]
+    fn a_non_finite_rotation_stops_the_run_in_the_same_step() {
+        let (mut world, mut schedule) = held_plate_with_a_bad_particle();
+        let dt = match schedule.policy() {
+            sph_core::schedule::TimeStepPolicy::Fixed { dt } => dt,
+            _ => unreachable!(),
+        };
+        schedule.init(&mut world).unwrap();
+        let err = (0..5).find_map(|_| schedule.step(&mut world, dt).err()).expect("the run must stop");
+        match err {
+            SimError::NonFinite { body, particle, field, time } => {
+                assert_eq!((body.as_str(), particle, field.as_str()), ("s", 5, "angular_velocity"));
+                assert_eq!((world.step, time), (0, dt), "stopped in the first step");
+            }
+            e => panic!("{e}"),
+        }
+    }
+
+    #[test]
+    fn the_finiteness_check_names_the_first_bad_field_and_particle() {
+        let (mut world, _) = setup(true);
+        let d = world.bodies[0].data_mut::<ShellData>().unwrap();
+        assert_eq!(d.first_non_finite(), None);
+        d.thickness[7] = f64::NAN;
+        assert_eq!(d.first_non_finite(), Some((7, "thickness")));
+        d.rotation[9][(1, 2)] = f64::INFINITY;
+        assert_eq!(d.first_non_finite(), Some((9, "rotation")));
+        d.angular_velocity[11].y = f64::NAN;
+        assert_eq!(d.first_non_finite(), Some((11, "angular_velocity")));
     }
 }
