@@ -18,6 +18,7 @@
 //! held (the answer is the static one for the final loads).
 
 use crate::body::{ShellData, ShellError};
+use crate::constitutive::ShellLaw;
 use crate::kinematics::{orthonormalise, rodrigues, tangent_frame};
 use crate::material::ShellParams;
 use crate::stage::ShellStage;
@@ -25,6 +26,7 @@ use crate::support::ShellSupport;
 use sph_core::stage::{Access, EnergyShare, SimError, Stage, StepCtx};
 use sph_core::world::{BodyId, World};
 use sph_core::{reduce, Mat3, Vec3};
+use std::sync::Arc;
 
 /// One free degree of freedom: a translation of a particle along `dir`, or a rotation about `dir` (a unit
 /// vector perpendicular to the particle's director).
@@ -159,6 +161,15 @@ impl ShellNewton {
             external_work: 0.0,
             dissipated: 0.0,
         })
+    }
+
+    /// Gives the tangent's probe the constitutive law of the body's internal-force stage (by default it
+    /// evaluates the linear-elastic law of `params`). The probe reads the committed history on the body and
+    /// never commits it.
+    pub fn with_law(mut self, world: &World, law: Arc<dyn ShellLaw>) -> Result<Self, ShellError> {
+        let params = self.probe.params().clone();
+        self.probe = ShellStage::with_law(world, self.body, params, law)?;
+        Ok(self)
     }
 
     /// Solves at `levels` equally spaced times of the load ramp instead of once at its end (load stepping,
@@ -622,6 +633,14 @@ impl Stage for ShellNewton {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::body::shell_body;
+    use crate::constitutive::{HistoryRef, LinearElastic, PointInput, Response};
+    use crate::loads::ShellPointLoad;
+    use crate::material::ShellMaterial;
+    use crate::mesh::ShellMesh;
+    use sph_core::ballistic::{Ramp, Selection};
+    use sph_core::schedule::{Schedule, TimeStepPolicy};
+    use std::sync::atomic::{AtomicUsize, Ordering};
 
     #[test]
     fn band_cholesky_solves_a_banded_spd_system() {
@@ -687,5 +706,77 @@ mod tests {
         assert_eq!(sorted, natural, "a permutation");
         assert_eq!(width(&natural), nx + 1);
         assert!(width(&rcm) <= 2 * ny, "band {} in RCM order", width(&rcm));
+    }
+
+    /// An elastic law that also counts: its one history column is the number of commits, and every
+    /// evaluation (step or probe) is counted.
+    #[derive(Debug)]
+    struct Counting {
+        elastic: LinearElastic,
+        evaluations: AtomicUsize,
+    }
+
+    impl ShellLaw for Counting {
+        fn history(&self) -> &[&'static str] {
+            &["commits"]
+        }
+        fn evaluate(&self, input: &PointInput<'_>, committed: HistoryRef<'_>, trial: &mut [f64]) -> Response {
+            self.evaluations.fetch_add(1, Ordering::Relaxed);
+            trial[0] = committed.get(0) + 1.0;
+            self.elastic.evaluate(input, committed, &mut [])
+        }
+    }
+
+    #[test]
+    fn newton_probes_evaluate_the_law_but_never_commit() {
+        let mesh =
+            ShellMesh::rectangle(Vec3::zeros(), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 0.3, 0.0), 0.1).unwrap();
+        let mat = ShellMaterial { density: 1000.0, young: 1e6, poisson: 0.3, shear_factor: 5.0 / 6.0 };
+        let mut params = ShellParams::new(mat, 0.05);
+        params.alpha = 0.0;
+        let mut world = World::new(3);
+        world.bodies.push(shell_body("s", &mesh, 0.1, &params).unwrap());
+        let law = Arc::new(Counting { elastic: LinearElastic::new(&params, 0.1), evaluations: AtomicUsize::new(0) });
+        let x = world.bodies[0].particles.position.clone();
+        let edge = |at: f64| {
+            Selection::Indices((0..x.len() as u32).filter(|&i| (x[i as usize].x - at).abs() < 1e-9).collect())
+        };
+        let clamp = || ShellSupport::new("clamp", 0, edge(0.0), [true; 3], [true; 3]);
+        let stage = ShellStage::with_law(&world, 0, params.clone(), law.clone()).unwrap();
+        let points = stage.stress_point_count();
+        let load = ShellPointLoad::new(
+            &world,
+            "tip",
+            0,
+            &edge(1.0),
+            Vec3::new(0.0, 0.0, 1e-3),
+            Vec3::zeros(),
+            Ramp::Step,
+            1.0,
+        )
+        .unwrap();
+        let newton = ShellNewton::new(&world, 0, &params, &[clamp()], 0.0, 1e-10, false)
+            .unwrap()
+            .with_law(&world, law.clone())
+            .unwrap();
+        let dt = stage.stable_dt(&world).unwrap().dt * 0.5;
+        let stages: Vec<Box<dyn Stage>> = vec![Box::new(stage), Box::new(load), Box::new(clamp()), Box::new(newton)];
+        let mut schedule = Schedule::new(stages, TimeStepPolicy::Fixed { dt });
+        let steps = 3;
+        for _ in 0..steps {
+            schedule.step(&mut world, dt).unwrap();
+        }
+        let newton_updates =
+            schedule.stages()[3].monitors(&world).into_iter().find(|m| m.0.ends_with(":iterations")).unwrap().1;
+        assert!(newton_updates >= 2.0, "Newton iterated ({newton_updates} updates)");
+        // every step's evaluation, plus the one at t = 0, plus two per tangent column and update for the probes
+        let evaluations = law.evaluations.load(Ordering::Relaxed);
+        assert!(evaluations > (steps + 1) * points * 10, "{evaluations} evaluations at {points} points");
+        let h = &world.bodies[0].data::<ShellData>().unwrap().history;
+        assert_eq!((h.points(), h.names()), (points, &["commits"][..]));
+        assert!(h.column(0).iter().all(|&c| c == steps as f64), "one commit per step: {:?}", &h.column(0)[..4]);
+        // and the deflection is Newton's (the probes saw the elastic law)
+        let w = world.bodies[0].data::<ShellData>().unwrap().displacement.iter().map(|u| u.z).fold(0.0, f64::max);
+        assert!(w > 0.0, "the tip deflects: {w}");
     }
 }
