@@ -363,3 +363,46 @@ fn prescribed_end_rotation_rolls_the_strip_into_a_half_circle() {
     eprintln!("tip error {:.3} % of L, reaction moment {m:.4} (exact ±{exact:.4})", 100.0 * err);
     assert!((m.abs() / exact - 1.0).abs() < 0.03, "reaction moment {m} vs ±{exact}");
 }
+
+/// The undamped strip of [`CANTILEVER`] without its load, driven instead by a boundary at its tip given as
+/// TOML lines (`extra`): the largest relative energy-balance error over the run, |E(t) − E(0)| / max
+/// (|K| + |U| + |D| + |W|), with E = K + U + D − W.
+fn driven_strip_balance(extra: &str, alpha: f64, end: f64) -> f64 {
+    let load = CANTILEVER.find("[[load]]").unwrap();
+    let text = format!(
+        "{}[[body.boundary]]\nregion = {{ min = [9.99, -1.0, -1.0], max = [10.01, 1.0, 1.0] }}\n{extra}",
+        &CANTILEVER[..load]
+    )
+    .replace("relaxation = \"kinetic\"\n", "")
+    .replace("alpha = 0.0", &format!("alpha = {alpha}"));
+    let mut s = scene(&text);
+    s.init().unwrap();
+    let e0 = s.energies().balance();
+    let (mut scale, mut worst) = (0.0f64, 0.0f64);
+    while s.world.time < end {
+        s.step_until(end).unwrap();
+        let e = s.energies();
+        scale = scale.max(e.kinetic.abs() + e.internal.abs() + e.dissipated.abs() + e.external_work.abs());
+        worst = worst.max((e.balance() - e0).abs());
+    }
+    assert!(scale > 0.0);
+    worst / scale
+}
+
+#[test]
+fn supports_that_drive_the_shell_count_their_work() {
+    // a pulled tip (prescribed displacement, undamped) and a turned tip (prescribed rotation, with the
+    // resultant viscosity): the reactions' work is the external work, so the balance closes
+    let pulled = driven_strip_balance(
+        "fix = [\"z\"]\ndisplacement = [0.0, 0.0, 0.5]\nramp = \"smooth\"\nramp_time = 2.0\n",
+        0.0,
+        3.0,
+    );
+    let turned = driven_strip_balance(
+        "fix = [\"ry\"]\nrotation = [0.0, -0.5, 0.0]\nramp = \"smooth\"\nramp_time = 2.0\n",
+        0.1,
+        3.0,
+    );
+    eprintln!("relative balance error: pulled {pulled:.3e}, turned {turned:.3e}");
+    assert!(pulled < 1e-7 && turned < 1e-7, "pulled {pulled:e}, turned {turned:e}");
+}

@@ -1,17 +1,19 @@
 //! Supports of a shell ([`ShellSupport`]): held translation and rotation components of selected particles
-//! (clamped edges, simple supports, symmetry planes, imposed displacements and rotations) and the reaction
-//! force and moment they exert (`docs/theory/shell.md` §11).
+//! (clamped edges, simple supports, symmetry planes, imposed displacements and rotations), the reaction force
+//! and moment they exert, and the work those reactions do, the support's share of the energy balance
+//! (`docs/theory/shell.md` §11).
 
 use crate::body::ShellData;
 use crate::relaxation::fictitious_force;
 use sph_core::ballistic::{Ramp, Selection};
-use sph_core::stage::{Access, SimError, Stage, StepCtx};
+use sph_core::stage::{Access, EnergyShare, SimError, Stage, StepCtx};
 use sph_core::world::{BodyId, World};
-use sph_core::Vec3;
+use sph_core::{reduce, Vec3};
 
 /// Supports of a shell: chosen translation and rotation components of selected particles held at
 /// prescribed rates (clamped edges, simple supports, symmetry planes, imposed displacement or rotation). Runs
-/// after every force stage; reports the reaction force and moment it exerts.
+/// after every force stage; reports the reaction force and moment it exerts, and counts the work it does on
+/// the body as external work.
 #[derive(Debug)]
 pub struct ShellSupport {
     pub name: String,
@@ -35,6 +37,12 @@ pub struct ShellSupport {
     pub inplane_mass_factor: f64,
     reaction: Vec3,
     reaction_moment: Vec3,
+    /// Per selected particle (in selection order), the force and moment the support exerted at the last
+    /// evaluation: what the integrator sees, M (a_held − a_free) with the (fictitious) mass M.
+    held_force: Vec<Vec3>,
+    held_moment: Vec<Vec3>,
+    /// Work done on the body since t = 0, J.
+    work: f64,
 }
 
 impl ShellSupport {
@@ -57,6 +65,9 @@ impl ShellSupport {
             inplane_mass_factor: 1.0,
             reaction: Vec3::zeros(),
             reaction_moment: Vec3::zeros(),
+            held_force: Vec::new(),
+            held_moment: Vec::new(),
+            work: 0.0,
         }
     }
     /// The ramp's factor on the prescribed rates at `t`.
@@ -66,27 +77,42 @@ impl ShellSupport {
             Some(r) => r.duration() * r.rate(t),
         }
     }
-    fn hold_velocities(&self, world: &mut World, t: f64) {
+    /// Kinetic energy of a particle of mass `m` and velocity `v` whose in-plane mass (across the director
+    /// `d`) is raised by the in-plane factor.
+    fn kinetic(&self, v: &Vec3, d: &Vec3, m: f64) -> f64 {
+        let f = self.inplane_mass_factor;
+        if f == 1.0 {
+            return 0.5 * m * v.norm_squared();
+        }
+        let vn = d * v.dot(d);
+        0.5 * m * (vn.norm_squared() + f * (v - vn).norm_squared())
+    }
+    /// Sets the held velocity components to their prescribed values at `t`; returns the work of that
+    /// impulse, the change of the kinetic energy (translational and rotational) it makes.
+    fn hold_velocities(&self, world: &mut World, t: f64) -> f64 {
         let rate = self.rate_factor(t);
         let (vel, omega) = (self.velocity * rate, self.angular_velocity * rate);
         let n = world.bodies[self.body].particles.len();
         let idx = self.selection.indices(n);
         let b = &mut world.bodies[self.body];
+        let p = &mut b.particles;
+        let d = b.data.as_deref_mut().and_then(|d| d.as_any_mut().downcast_mut::<ShellData>()).expect("shell data");
+        let mut work = 0.0;
         for &i in &idx {
+            let energy =
+                |v: &Vec3, w: &Vec3| self.kinetic(v, &d.director[i], p.mass[i]) + 0.5 * d.inertia[i] * w.norm_squared();
+            let before = energy(&p.velocity[i], &d.angular_velocity[i]);
             for c in 0..3 {
                 if self.translation[c] {
-                    b.particles.velocity[i][c] = vel[c];
+                    p.velocity[i][c] = vel[c];
                 }
-            }
-        }
-        let d = b.data_mut::<ShellData>().expect("shell data");
-        for &i in &idx {
-            for c in 0..3 {
                 if self.rotation[c] {
                     d.angular_velocity[i][c] = omega[c];
                 }
             }
+            work += energy(&p.velocity[i], &d.angular_velocity[i]) - before;
         }
+        work
     }
     /// The reaction force of this support at the last evaluation, N.
     pub fn reaction(&self) -> Vec3 {
@@ -95,6 +121,10 @@ impl ShellSupport {
     /// The reaction moment (about each particle's own position, summed) on the held rotation components, N m.
     pub fn reaction_moment(&self) -> Vec3 {
         self.reaction_moment
+    }
+    /// Work done by this support on the body since t = 0 (its external work), J.
+    pub fn work(&self) -> f64 {
+        self.work
     }
 }
 
@@ -106,49 +136,65 @@ impl Stage for ShellSupport {
         Access { reads: vec![self.body], writes: vec![self.body] }
     }
     fn init(&mut self, world: &mut World) -> Result<(), SimError> {
-        self.hold_velocities(world, world.time);
+        self.work += self.hold_velocities(world, world.time);
         Ok(())
     }
     fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
         let n = world.bodies[self.body].particles.len();
         let idx = self.selection.indices(n);
         let b = &mut world.bodies[self.body];
-        let mut reaction = Vec3::zeros();
         let fs = self.inplane_mass_factor;
-        let dir: Vec<Vec3> = {
-            let d = b.data::<ShellData>().expect("shell data");
-            idx.iter().map(|&i| d.director[i]).collect()
-        };
+        let p = &mut b.particles;
+        let d = b.data.as_deref_mut().and_then(|d| d.as_any_mut().downcast_mut::<ShellData>()).expect("shell data");
+        let (mut reaction, mut moment) = (Vec3::zeros(), Vec3::zeros());
+        let mut force = Vec::with_capacity(idx.len());
+        let mut torque = Vec::with_capacity(idx.len());
         // the held particles move at a prescribed rate: what holds them balances the force on them (the
-        // rate's own acceleration is neglected, as loads are applied slowly)
-        for (k, &i) in idx.iter().enumerate() {
-            let f = fictitious_force(&b.particles.acceleration[i], &dir[k], b.particles.mass[i], fs);
+        // rate's own acceleration is neglected in the reaction, as loads are applied slowly; its work is
+        // counted when the velocities are set)
+        for &i in &idx {
+            let before = p.acceleration[i];
+            let f = fictitious_force(&before, &d.director[i], p.mass[i], fs);
             for c in 0..3 {
                 if self.translation[c] {
                     reaction[c] -= f[c];
-                    b.particles.acceleration[i][c] = 0.0;
+                    p.acceleration[i][c] = 0.0;
                 }
             }
-        }
-        let d = b.data_mut::<ShellData>().expect("shell data");
-        let mut moment = Vec3::zeros();
-        for &i in &idx {
+            let da = p.acceleration[i] - before;
+            force.push(if fs == 1.0 { da * p.mass[i] } else { fictitious_force(&da, &d.director[i], p.mass[i], fs) });
+            let mut m = Vec3::zeros();
             for c in 0..3 {
                 if self.rotation[c] {
                     // the torque on the particle, I α, is what the support balances
+                    m[c] = -d.inertia[i] * d.angular_acceleration[i][c];
                     moment[c] -= d.inertia[i] * d.angular_acceleration[i][c];
                     d.angular_acceleration[i][c] = 0.0;
                 }
             }
+            torque.push(m);
         }
-        let _ = ctx;
+        // the work of the last drift, with the velocities v_{n+½}, ω_{n+½} it used and the trapezoidal rule
+        // between the last evaluation's force and this one's (as for the follower pressure)
+        let (v, w) = (&p.velocity, &d.angular_velocity);
+        let same = self.held_force.len() == idx.len();
+        let power = reduce::sum(idx.len(), |k| {
+            let (f0, m0) =
+                if same { (self.held_force[k], self.held_moment[k]) } else { (Vec3::zeros(), Vec3::zeros()) };
+            0.5 * ((f0 + force[k]).dot(&v[idx[k]]) + (m0 + torque[k]).dot(&w[idx[k]]))
+        });
+        self.work += ctx.dt * power;
+        (self.held_force, self.held_moment) = (force, torque);
         self.reaction = reaction;
         self.reaction_moment = moment;
         Ok(())
     }
     fn after_kick(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
-        self.hold_velocities(world, ctx.time);
+        self.work += self.hold_velocities(world, ctx.time);
         Ok(())
+    }
+    fn energy(&self, _world: &World) -> EnergyShare {
+        EnergyShare { external_work: self.work, ..Default::default() }
     }
     fn monitors(&self, _world: &World) -> Vec<(String, f64)> {
         let n = &self.name;
