@@ -52,6 +52,9 @@ pub struct ShellPointLoad {
 }
 
 impl ShellPointLoad {
+    // the scenario builder's constructor: what the load is (force, moment, ramp) and where (body, selection,
+    // the smoothing ratio of its weights)
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         world: &World,
         name: impl Into<String>,

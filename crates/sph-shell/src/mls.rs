@@ -68,6 +68,8 @@ pub fn shape_functions(inputs: &[MlsInput]) -> Result<Vec<Shape>, MlsError> {
     let eig = (scale * a * scale).symmetric_eigenvalues();
     let (lo, hi) = (eig.min(), eig.max());
     let cond = if lo > 0.0 { hi / lo } else { f64::INFINITY };
+    // written so that a NaN condition number is refused too
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     if !(cond < MAX_CONDITION) {
         return Err(MlsError::Degenerate(cond));
     }

@@ -94,8 +94,8 @@ struct Factor {
 
 /// Relative finite-difference step: translations by `FD_STEP` × spacing, rotations by `FD_STEP` rad. Small:
 /// a thin shell's bending entries are (h/Δx)² of its membrane ones and a step comparable to the thickness
-/// adds membrane-stress terms to them; on the thin twisted beam 1e-3 stalls Newton, 1e-5 needs 5 updates,
-/// 1e-6 and 1e-7 need 4, 1e-8 (rounding) 4 with a slower third one.
+/// adds membrane-stress terms to them; much smaller and rounding takes over (the measured choice is in
+/// `docs/validation/notes.md`, "Newton's finite-difference step").
 const FD_STEP: f64 = 1e-7;
 
 impl ShellNewton {
@@ -363,8 +363,9 @@ impl ShellNewton {
         r: &[f64],
         time: f64,
     ) -> Result<(Vec<f64>, f64, f64, f64), SimError> {
-        // a fresh tangent every update: reusing the first one (a modified Newton iteration) diverges on
-        // the thin twisted beam, whose soft bending modes the differences resolve only to ~1e-3
+        // a fresh tangent every update: the differences resolve a thin shell's soft bending modes only
+        // roughly, and a modified Newton iteration (the first tangent reused) amplifies the residual along
+        // them
         let f = self.tangent(world, dofs, time)?;
         let mut delta = band_solve(dofs.len(), f.width, &f.band, r);
         // damped where it would rotate a particle by more than MAX_ROTATION: the linearised rotation
@@ -480,7 +481,8 @@ fn band_cholesky(n: usize, w: usize, a: &mut [f64]) -> Result<(), usize> {
                 s -= a[at(i, k)] * a[at(j, k)];
             }
             if i == j {
-                // a pivot lost to rounding is as singular as a negative one
+                // a pivot lost to rounding is as singular as a negative one (and a NaN pivot fails too)
+                #[allow(clippy::neg_cmp_op_on_partial_ord)]
                 if !(s > 1e-13 * scale) {
                     return Err(i);
                 }

@@ -130,13 +130,21 @@ fn stress_point_sites(data: &ShellData, stress_points: bool) -> Vec<(Vec3, Vec3,
     }
 }
 
-/// Each stress point's support and shape functions, in CSR form, and its reference quantities.
+/// The stress points' supports: shape-function entries in CSR form (point p holds
+/// `entries[start[p]..start[p + 1]]`) and each point's reference quantities.
+struct Supports {
+    start: Vec<u32>,
+    entries: Vec<Entry>,
+    reference: Vec<Reference>,
+}
+
+/// Each stress point's support and shape functions, and its reference quantities.
 fn stress_point_supports(
     pts: &[(Vec3, Vec3, f64)],
     search: &ShapeSearch,
     x0: &[Vec3],
     n0: &[Vec3],
-) -> Result<(Vec<u32>, Vec<Entry>, Vec<Reference>), ShellError> {
+) -> Result<Supports, ShellError> {
     let built: Vec<Result<(Vec<Entry>, Reference), ShellError>> = pts
         .par_iter()
         .enumerate()
@@ -162,7 +170,7 @@ fn stress_point_supports(
         start.push(entries.len() as u32);
         reference.push(rf);
     }
-    Ok((start, entries, reference))
+    Ok(Supports { start, entries, reference })
 }
 
 impl Nodal {
@@ -219,7 +227,7 @@ impl ShellStage {
         let (x0, n0) = (&data.initial_position, &data.normal0);
         let pts = stress_point_sites(data, params.stress_points);
         let search = ShapeSearch::new(x0, params.smoothing_ratio * b.spacing)?;
-        let (start, entries, reference) = stress_point_supports(&pts, &search, x0, n0)?;
+        let Supports { start, entries, reference } = stress_point_supports(&pts, &search, x0, n0)?;
         // transpose: particle → (stress point, entry)
         let n = x0.len();
         let (adj_start, adj) = transpose(&start, |e| entries[e].particle, n);
