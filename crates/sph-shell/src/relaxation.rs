@@ -16,6 +16,13 @@ pub(crate) fn fictitious_force(a: &Vec3, d: &Vec3, m: f64, inplane: f64) -> Vec3
     (an + (a - an) * inplane) * m
 }
 
+/// The kinetic energy of a particle of mass m and velocity `v` whose in-plane mass (across the director d)
+/// is raised by `inplane`: ½ m (|v_n|² + inplane · |v_t|²).
+pub(crate) fn fictitious_kinetic(v: &Vec3, d: &Vec3, m: f64, inplane: f64) -> f64 {
+    let vn = d * v.dot(d);
+    0.5 * m * (vn.norm_squared() + inplane * (v - vn).norm_squared())
+}
+
 /// Dynamic relaxation for static answers.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Relaxation {
@@ -63,9 +70,7 @@ impl ShellRelaxation {
         let d = b.data::<ShellData>().expect("shell data");
         let p = &b.particles;
         reduce::sum(p.len(), |i| {
-            let v = &p.velocity[i];
-            let vn = d.director[i] * v.dot(&d.director[i]);
-            0.5 * p.mass[i] * (vn.norm_squared() + self.inplane * (v - vn).norm_squared())
+            fictitious_kinetic(&p.velocity[i], &d.director[i], p.mass[i], self.inplane)
                 + 0.5 * d.inertia[i] * d.angular_velocity[i].norm_squared()
         })
     }

@@ -4,7 +4,7 @@
 //! (`docs/theory/shell.md` §11).
 
 use crate::body::ShellData;
-use crate::relaxation::fictitious_force;
+use crate::relaxation::{fictitious_force, fictitious_kinetic};
 use sph_core::ballistic::{Ramp, Selection};
 use sph_core::stage::{Access, EnergyShare, SimError, Stage, StepCtx};
 use sph_core::world::{BodyId, World};
@@ -77,15 +77,13 @@ impl ShellSupport {
             Some(r) => r.duration() * r.rate(t),
         }
     }
-    /// Kinetic energy of a particle of mass `m` and velocity `v` whose in-plane mass (across the director
-    /// `d`) is raised by the in-plane factor.
+    /// Kinetic energy of a particle as the integrator sees it (with the fictitious in-plane mass).
     fn kinetic(&self, v: &Vec3, d: &Vec3, m: f64) -> f64 {
-        let f = self.inplane_mass_factor;
-        if f == 1.0 {
-            return 0.5 * m * v.norm_squared();
+        if self.inplane_mass_factor == 1.0 {
+            0.5 * m * v.norm_squared()
+        } else {
+            fictitious_kinetic(v, d, m, self.inplane_mass_factor)
         }
-        let vn = d * v.dot(d);
-        0.5 * m * (vn.norm_squared() + f * (v - vn).norm_squared())
     }
     /// Sets the held velocity components to their prescribed values at `t`; returns the work of that
     /// impulse, the change of the kinetic energy (translational and rotational) it makes.
