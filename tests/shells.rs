@@ -364,16 +364,17 @@ fn prescribed_end_rotation_rolls_the_strip_into_a_half_circle() {
     assert!((m.abs() / exact - 1.0).abs() < 0.03, "reaction moment {m} vs ±{exact}");
 }
 
-/// The undamped strip of [`CANTILEVER`] without its load, driven instead by a boundary at its tip given as
-/// TOML lines (`extra`): the largest relative energy-balance error over the run, |E(t) − E(0)| / max
+/// The strip of [`CANTILEVER`] without its load, driven instead by a boundary at its tip given as TOML lines
+/// (`extra`), with resultant viscosity `alpha` and the `[body.shell]` relaxation lines `relaxation` (none:
+/// undamped): the largest relative energy-balance error over the run, |E(t) − E(0)| / max
 /// (|K| + |U| + |D| + |W|), with E = K + U + D − W.
-fn driven_strip_balance(extra: &str, alpha: f64, end: f64) -> f64 {
+fn driven_strip_balance(extra: &str, alpha: f64, relaxation: &str, end: f64) -> f64 {
     let load = CANTILEVER.find("[[load]]").unwrap();
     let text = format!(
         "{}[[body.boundary]]\nregion = {{ min = [9.99, -1.0, -1.0], max = [10.01, 1.0, 1.0] }}\n{extra}",
         &CANTILEVER[..load]
     )
-    .replace("relaxation = \"kinetic\"\n", "")
+    .replace("relaxation = \"kinetic\"\n", relaxation)
     .replace("alpha = 0.0", &format!("alpha = {alpha}"));
     let mut s = scene(&text);
     s.init().unwrap();
@@ -392,17 +393,31 @@ fn driven_strip_balance(extra: &str, alpha: f64, end: f64) -> f64 {
 #[test]
 fn supports_that_drive_the_shell_count_their_work() {
     // a pulled tip (prescribed displacement, undamped) and a turned tip (prescribed rotation, with the
-    // resultant viscosity): the reactions' work is the external work, so the balance closes
+    // resultant viscosity): the reactions' work is the external work, so the balance closes (without the
+    // support's share the error is 1: nothing else puts energy in)
     let pulled = driven_strip_balance(
         "fix = [\"z\"]\ndisplacement = [0.0, 0.0, 0.5]\nramp = \"smooth\"\nramp_time = 2.0\n",
         0.0,
+        "",
         3.0,
     );
     let turned = driven_strip_balance(
         "fix = [\"ry\"]\nrotation = [0.0, -0.5, 0.0]\nramp = \"smooth\"\nramp_time = 2.0\n",
         0.1,
+        "",
         3.0,
     );
-    eprintln!("relative balance error: pulled {pulled:.3e}, turned {turned:.3e}");
+    // the same pull under viscous dynamic relaxation with fictitious in-plane masses: the support's force is
+    // what the integrator sees through those masses
+    let relaxed = driven_strip_balance(
+        "fix = [\"z\"]\ndisplacement = [0.0, 0.0, 0.5]\nramp = \"smooth\"\nramp_time = 2.0\n",
+        0.0,
+        "relaxation = \"viscous\"\nrelaxation_coefficient = 1.0\n",
+        3.0,
+    );
+    eprintln!("relative balance error: pulled {pulled:.3e}, turned {turned:.3e}, relaxed {relaxed:.3e}");
     assert!(pulled < 1e-7 && turned < 1e-7, "pulled {pulled:e}, turned {turned:e}");
+    // the fictitious masses' own error (their mass matrix turns with the director) is of this size with a
+    // tip load instead of the pull (docs/validation/notes.md); without the support's share it is 1
+    assert!(relaxed < 2e-3, "relaxed {relaxed:e}");
 }
