@@ -520,14 +520,13 @@ impl Stage for ShellStage {
         let (dt, what) = limits.into_iter().min_by(|a, b| a.0.total_cmp(&b.0)).expect("three limits");
         Some(StepLimit { dt, reason: format!("{what}, body {name}") })
     }
-    fn after_drift(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
+    /// The rotational half of the kick–drift: ω ← ω + α Δt/2 (drilling part removed), Q ← R(ω Δt) Q, d = Q n₀,
+    /// before the drift, so that every `after_drift` hook (the loads' work) sees the rotations at t_{n+1}.
+    fn before_drift(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
         let dt = ctx.dt;
-        let b = &mut world.bodies[self.body];
-        let x = &b.particles.position;
-        let d = b.components.get_mut::<ShellData>().expect("shell data");
-        let (n0, x0) = (&d.normal0, &d.initial_position);
+        let d = world.bodies[self.body].components.get_mut::<ShellData>().expect("shell data");
+        let n0 = &d.normal0;
         let alpha = &d.angular_acceleration;
-        d.displacement.par_iter_mut().enumerate().for_each(|(i, u)| *u = x[i] - x0[i]);
         let err = d
             .angular_velocity
             .par_iter_mut()
@@ -545,6 +544,14 @@ impl Stage for ShellStage {
             })
             .reduce(|| 0.0, f64::max);
         self.orthonormality = self.orthonormality.max(err);
+        Ok(())
+    }
+    fn after_drift(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
+        let b = &mut world.bodies[self.body];
+        let x = &b.particles.position;
+        let d = b.components.get_mut::<ShellData>().expect("shell data");
+        let x0 = &d.initial_position;
+        d.displacement.par_iter_mut().enumerate().for_each(|(i, u)| *u = x[i] - x0[i]);
         self.check_finite(world, ctx.time)
     }
     fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
