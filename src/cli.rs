@@ -1,4 +1,4 @@
-//! The `fissure` command line (`run`, `check`, `info`), as a library function so that the Rust binary and the
+//! The `fissure` command line (`run`, `check`, `info`, `schema`), as a library function so that the Rust binary and the
 //! Python console script are the same program.
 
 use crate::run::{Progress, RunError, RunOptions};
@@ -32,6 +32,8 @@ enum Command {
     Check { scenario: PathBuf },
     /// Describe a result file.
     Info { result: PathBuf },
+    /// Print the JSON Schema of the scenario format (for editors that validate and complete TOML).
+    Schema,
 }
 
 /// Runs the command line `args` (the first one is the program name) and returns the exit code:
@@ -104,6 +106,10 @@ where
             }
             Err(e) => scenario_error(e),
         },
+        Command::Schema => {
+            println!("{}", scenario::schema_json());
+            0
+        }
         Command::Info { result } => match crate::output::describe(&result) {
             Ok(text) => {
                 println!("{text}");

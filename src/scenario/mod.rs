@@ -3,15 +3,28 @@
 //! [`load_file`] and [`load_str`] are the one scene loader of fissure (the CLI and the Python module both use
 //! it). Every error is a [`ScenarioError`] rendered cargo-style with file, line, column and key; all checks
 //! run before any output file is created.
+//!
+//! The layout follows the build: [`schema`] (the file's tables), [`settings`], [`materials`], [`bodies`]
+//! (built by the [`physics`] of their kind, one module each), [`interactions`] (loads, planes, damping),
+//! [`probes`], and [`build`], the pipeline that runs them in order. [`schema_json`] is the format's JSON
+//! Schema (`fissure schema`).
 
+pub mod bodies;
 pub mod build;
+pub mod check;
 pub mod diag;
+pub mod interactions;
+pub mod keys;
+pub mod materials;
+pub mod physics;
 pub mod presets;
+pub mod probes;
 pub mod schema;
+pub mod settings;
 pub mod shapes;
 
-pub use build::{Quality, Settings};
 pub use diag::{Diagnostic, Location, ScenarioError};
+pub use settings::{Quality, Settings};
 
 use crate::scene::Scene;
 use std::path::Path;
@@ -45,6 +58,11 @@ pub fn load_str(text: &str, path: &Path) -> Result<Scene, ScenarioError> {
         ScenarioError::new(path, text, vec![d])
     })?;
     build::build(spec, text, path)
+}
+
+/// The JSON Schema of the scenario format, pretty-printed (what `fissure schema` prints).
+pub fn schema_json() -> String {
+    serde_json::to_string_pretty(&schema::json_schema()).expect("a schema serialises")
 }
 
 /// The key in a serde "unknown field `x`, expected …" message.

@@ -1,226 +1,357 @@
-//! The scenario file's schema, as serde structs. Every table denies unknown keys; values that are checked
-//! after parsing keep their source span (`Spanned`) so errors can point at them. The meaning, units and
-//! defaults of every key are documented in `docs/scenarios.md`.
+//! The scenario file's schema, as serde structs. Every table refuses unknown keys; values that are checked
+//! after parsing keep their source span ([`Spanned`]) so errors can point at them.
+//!
+//! The tables shared by several physics (`[[material]]`, `[[body]]`, `[[body.boundary]]`, `[[load]]`) are
+//! [`grouped_table!`](crate::grouped_table)s: the keys every entry has sit here, and each physics declares its
+//! own keys in its module under [`super::physics`]. The doc comments are the keys' descriptions in the JSON
+//! Schema (`fissure schema`); `docs/scenarios.md` explains them at length, and a test keeps the two in step.
 
+use super::interactions::{LoadDefaults, PlaneDefaults};
+use super::keys::with_defaults;
+pub use super::keys::Spanned;
+use super::physics::{fluid, shell, wall};
+use super::probes::ProbeDefaults;
+use super::settings::SimulationDefaults;
+use super::shapes::ShapeDefaults;
+use schemars::JsonSchema;
 use serde::Deserialize;
-use toml::Spanned;
 
 /// A list of numbers (a 2- or 3-vector, a box corner…), with its span.
 pub type Numbers = Spanned<Vec<f64>>;
 
-#[derive(Debug, Deserialize)]
+/// A fissure scenario: one simulation, its materials, bodies, rigid planes, loads, probes and damping.
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(title = "fissure scenario")]
 pub struct ScenarioSpec {
+    /// Time span, output, time step and global options of the run.
     pub simulation: Spanned<SimulationSpec>,
+    /// Materials, referenced by bodies by name.
     #[serde(default)]
     pub material: Vec<Spanned<MaterialSpec>>,
+    /// The bodies: particles, fluids, walls, shells.
     #[serde(default)]
     pub body: Vec<Spanned<BodySpec>>,
+    /// Rigid planes that stop bodies.
     #[serde(default)]
     pub plane: Vec<Spanned<PlaneSpec>>,
+    /// External loads on bodies.
     #[serde(default)]
     pub load: Vec<Spanned<LoadSpec>>,
+    /// Time series sampled from a body's fields.
     #[serde(default)]
     pub probe: Vec<Spanned<ProbeSpec>>,
+    /// Mass-proportional damping of a body (settling).
     #[serde(default)]
     pub damping: Vec<Spanned<DampingSpec>>,
 }
 
-#[derive(Debug, Deserialize)]
+/// Mass-proportional damping a = −c v on one body; the power removed counts as dissipated.
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct DampingSpec {
+    /// The damped body's name.
     pub body: Spanned<String>,
+    /// c (1/s), > 0.
     pub coefficient: Spanned<f64>,
+    /// Damping stops after this time (s, > 0); the whole run without it.
     pub until: Option<Spanned<f64>>,
 }
 
-#[derive(Debug, Deserialize)]
+/// The `[simulation]` table.
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(transform = with_defaults::<SimulationDefaults>)]
 pub struct SimulationSpec {
+    /// Label used in logs and the summary.
     pub name: Option<Spanned<String>>,
+    /// Spatial dimension, 2 or 3 (2-D: vectors have x and y only).
     pub dimension: Option<Spanned<i64>>,
+    /// Simulated time (s), > 0.
     pub end_time: Spanned<f64>,
+    /// Time between frames (s), > 0 and ≤ end_time.
     pub output_interval: Spanned<f64>,
+    /// Time between rows of the time series (s); output_interval without it.
     pub series_interval: Option<Spanned<f64>>,
+    /// Adaptive step: Δt = courant × the smallest stable step, in (0, 1] (≤ 0.7 with shells).
     pub courant: Option<Spanned<f64>>,
+    /// A fixed step (s) instead of the adaptive policy; not with `courant`.
     pub dt: Option<Spanned<f64>>,
+    /// Upper bound of the adaptive step (s); min(output_interval, series_interval) without it.
     pub max_dt: Option<Spanned<f64>>,
+    /// An adaptive step below this (s) stops the run; end_time × 1e-12 without it.
     pub min_dt: Option<Spanned<f64>>,
+    /// Worker threads, 0 = all cores (at most 4096).
     pub threads: Option<Spanned<i64>>,
+    /// Preset from the speed/accuracy study: "draft", "standard" or "fine" (spacing × 2, 1, ½ and knob defaults).
     pub quality: Option<Spanned<String>>,
+    /// Uniform gravity on every moving body (m/s², a vector).
     pub gravity: Option<Numbers>,
+    /// Smoothing kernel: "cubic_spline" or "wendland_c2".
     pub kernel: Option<Spanned<String>>,
+    /// h / spacing, in [0.5, 4].
     pub smoothing_ratio: Option<Spanned<f64>>,
+    /// Refuse scenes that would generate more particles than this.
     pub max_particles: Option<Spanned<i64>>,
 }
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct MaterialSpec {
-    pub name: Spanned<String>,
-    pub density: Spanned<f64>,
-    // fluid properties
-    pub sound_speed: Option<Spanned<f64>>,
-    pub eos: Option<Spanned<String>>,
-    pub gamma: Option<Spanned<f64>>,
-    pub background_pressure: Option<Spanned<f64>>,
-    pub tension: Option<Spanned<String>>,
-    pub tension_pressure: Option<Spanned<f64>>,
-    pub alpha: Option<Spanned<f64>>,
-    pub beta: Option<Spanned<f64>>,
-    pub density_diffusion: Option<Spanned<f64>>,
-    pub gradient_correction: Option<Spanned<bool>>,
-    pub viscosity: Option<Spanned<f64>>,
-    // solid and shell properties
-    pub young: Option<Spanned<f64>>,
-    pub poisson: Option<Spanned<f64>>,
-    pub shear_factor: Option<Spanned<f64>>,
+crate::grouped_table! {
+    /// A `[[material]]`: a name and a density, and the properties each physics reads.
+    pub struct MaterialSpec {
+        pub base: MaterialBase,
+        /// Fluid properties.
+        pub fluid: fluid::FluidMaterialKeys,
+        /// Shell (linear elastic) properties.
+        pub shell: shell::ShellMaterialKeys,
+    }
 }
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct BodySpec {
-    pub name: Spanned<String>,
-    pub kind: Spanned<String>,
-    pub material: Option<Spanned<String>>,
-    pub spacing: Spanned<f64>,
-    pub shape: Spanned<ShapeSpec>,
-    pub velocity: Option<Numbers>,
-    #[serde(default)]
-    pub fixed: bool,
-    // wall bodies
-    pub motion: Option<Spanned<MotionSpec>>,
-    // fluid bodies
-    pub walls: Option<Spanned<Vec<Spanned<String>>>>,
-    pub no_slip: Option<Spanned<bool>>,
-    pub wall_function: Option<Spanned<bool>>,
-    pub wall_contact: Option<Spanned<bool>>,
-    pub domain: Option<Spanned<RegionSpec>>,
-    pub hydrostatic: Option<Spanned<bool>>,
-    #[serde(default)]
-    pub boundary: Vec<Spanned<BoundarySpec>>,
-    #[serde(default)]
-    pub initial: Vec<Spanned<InitialSpec>>,
-    // shell bodies
-    pub shell: Option<Spanned<ShellSpec>>,
+crate::key_group! {
+    /// A material: a name and a density, and the properties of the physics that use it.
+    pub struct MaterialBase {
+        /// Referenced by bodies; unique.
+        pub name: Spanned<String>,
+        /// Mass density (kg/m³); a fluid's reference density ρ₀.
+        pub density: Spanned<f64>,
+    }
 }
 
-/// A wall body's `motion`: translation at `velocity` from `start` to `stop` (seconds), at rest otherwise.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct MotionSpec {
-    pub velocity: Numbers,
-    pub start: Option<Spanned<f64>>,
-    pub stop: Option<Spanned<f64>>,
+crate::grouped_table! {
+    /// A `[[body]]`: the keys every body has, and those of its kind's physics.
+    pub struct BodySpec {
+        pub base: BodyBase,
+        /// Keys of wall bodies.
+        pub wall: wall::WallBodyKeys,
+        /// Keys of fluid bodies.
+        pub fluid: fluid::FluidBodyKeys,
+        /// Keys of shell bodies.
+        pub shell: shell::ShellBodyKeys,
+    }
 }
 
-/// The `[body.shell]` table of a shell body.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ShellSpec {
-    pub thickness: Spanned<f64>,
-    pub stress_points: Option<Spanned<bool>>,
-    pub smoothing_ratio: Option<Spanned<f64>>,
-    pub alpha: Option<Spanned<f64>>,
-    pub beta: Option<Spanned<f64>>,
-    pub rotary_inertia: Option<Spanned<String>>,
-    pub rotary_inertia_scale: Option<Spanned<f64>>,
-    pub shear_stabilisation: Option<Spanned<f64>>,
-    pub relaxation: Option<Spanned<String>>,
-    pub relaxation_coefficient: Option<Spanned<f64>>,
-    pub relaxation_masses: Option<Spanned<bool>>,
-    pub relaxation_tolerance: Option<Spanned<f64>>,
-    pub relaxation_load_steps: Option<Spanned<i64>>,
-    pub hourglass: Option<Spanned<f64>>,
+crate::key_group! {
+    /// A body: a set of particles of one kind.
+    pub struct BodyBase {
+        /// Unique, no `/`; names the body's group in the output.
+        pub name: Spanned<String>,
+        /// "particles", "fluid", "wall" or "shell".
+        pub kind: Spanned<String>,
+        /// A [[material]] name (optional for walls).
+        pub material: Option<Spanned<String>>,
+        /// Initial inter-particle spacing Δx (m), > 0 (times the quality's factor).
+        pub spacing: Spanned<f64>,
+        /// The particle generator.
+        pub shape: Spanned<ShapeSpec>,
+        /// Initial velocity of every particle (m/s, a vector; not on walls).
+        pub velocity: Option<Numbers>,
+        /// A fixed body is never moved.
+        #[serde(default)]
+        pub fixed: bool,
+        /// Velocity constraints (shells: supports).
+        #[serde(default)]
+        pub boundary: Vec<Spanned<BoundarySpec>>,
+        /// Initial velocities of the particles inside boxes (applied in order, after `velocity`).
+        #[serde(default)]
+        pub initial: Vec<Spanned<InitialSpec>>,
+    }
 }
 
 /// One shape generator. Which keys are required depends on `type` (checked after parsing).
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(transform = with_defaults::<ShapeDefaults>)]
 pub struct ShapeSpec {
+    /// The generator: box, sphere, cylinder, point, file, container; shells: rectangle, twisted_strip,
+    /// cylinder, sphere, hemisphere, file.
     #[serde(rename = "type")]
     pub kind: Spanned<String>,
+    /// Box or container: the low corner (m).
     pub min: Option<Numbers>,
+    /// Box or container: the high corner (m).
     pub max: Option<Numbers>,
+    /// Sphere: its centre; cylinder: the centre of its base (m).
     pub center: Option<Numbers>,
+    /// Sphere, cylinder, hemisphere: the radius (m).
     pub radius: Option<Spanned<f64>>,
+    /// Cylinder, hemisphere: the axis, "x", "y" or "z" (shell cylinders: "z" without it).
     pub axis: Option<Spanned<String>>,
+    /// Cylinder, twisted strip: the length (m).
     pub length: Option<Spanned<f64>>,
+    /// Point: where the particle sits (m).
     pub position: Option<Numbers>,
+    /// File: a point file (x, y[, z] per line) or, for shells, a Wavefront OBJ mesh; relative to the scenario.
     pub path: Option<Spanned<String>>,
+    /// Container: particle layers outside each closed face, 1–20.
     pub layers: Option<Spanned<i64>>,
+    /// Container: the open faces, among "-x", "+x", "-y", "+y", "-z", "+z".
     pub open: Option<Spanned<Vec<Spanned<String>>>>,
-    // shell surfaces
+    /// Shell rectangle: a corner (m).
     pub corner: Option<Numbers>,
+    /// Shell rectangle: two edge vectors (m); the normal is edge₁ × edge₂.
     pub edges: Option<Spanned<Vec<Numbers>>>,
+    /// Twisted strip: the width (m).
     pub width: Option<Spanned<f64>>,
+    /// Twisted strip: the twist (degrees).
     pub twist: Option<Spanned<f64>>,
+    /// Shell cylinder: [start, end] of the sector (degrees); the full circle without it.
     pub sector: Option<Numbers>,
+    /// Shell cylinder: close both ends with flat discs.
     pub caps: Option<Spanned<bool>>,
 }
 
-#[derive(Debug, Deserialize)]
+/// An axis-aligned box.
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RegionSpec {
+    /// The low corner (m).
     pub min: Numbers,
+    /// The high corner (m).
     pub max: Numbers,
 }
 
 /// An initial velocity for the particles of a region (applied after the body's `velocity`, in order).
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct InitialSpec {
+    /// Which particles (initial positions inside the box).
     pub region: Spanned<RegionSpec>,
+    /// Their initial velocity (m/s).
     pub velocity: Numbers,
 }
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct BoundarySpec {
-    pub region: Option<Spanned<RegionSpec>>,
-    pub fix: Spanned<Vec<Spanned<String>>>,
-    pub velocity: Option<Numbers>,
-    pub displacement: Option<Numbers>,
-    pub rotation: Option<Numbers>,
-    pub ramp: Option<Spanned<String>>,
-    pub ramp_time: Option<Spanned<f64>>,
+crate::grouped_table! {
+    /// A `[[body.boundary]]`: velocity components held on a region of the body.
+    pub struct BoundarySpec {
+        pub base: BoundaryBase,
+        /// The prescribed displacement and rotation of shell supports.
+        pub shell: shell::ShellBoundaryKeys,
+    }
 }
 
-#[derive(Debug, Deserialize)]
+crate::key_group! {
+    /// Velocity components held on the particles of a region.
+    pub struct BoundaryBase {
+        /// Which particles (initial positions inside the box, bounds included); the whole body without it.
+        pub region: Option<Spanned<RegionSpec>>,
+        /// The components held: "x", "y", "z", "all" (shells also rotations and "clamped", "pinned", symmetries).
+        pub fix: Spanned<Vec<Spanned<String>>>,
+        /// The value they are held at (m/s); zero without it.
+        pub velocity: Option<Numbers>,
+    }
+}
+
+/// A rigid plane: bodies stay on the side its normal points to.
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(transform = with_defaults::<PlaneDefaults>)]
 pub struct PlaneSpec {
+    /// Label; plane[k] without it.
     pub name: Option<Spanned<String>>,
+    /// A point of the plane (m).
     pub point: Numbers,
+    /// Points into the allowed side (normalised; not zero).
     pub normal: Numbers,
+    /// Normal restitution, in [0, 1].
     pub restitution: Option<Spanned<f64>>,
+    /// The bodies the plane stops; every moving body without it.
     pub bodies: Option<Spanned<Vec<Spanned<String>>>>,
 }
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LoadSpec {
-    pub name: Option<Spanned<String>>,
-    pub body: Spanned<String>,
-    pub kind: Spanned<String>,
-    pub value: Option<Numbers>,
-    pub pressure: Option<Spanned<f64>>,
-    pub region: Option<Spanned<RegionSpec>>,
-    pub ramp: Option<Spanned<String>>,
-    pub ramp_time: Option<Spanned<f64>>,
+crate::grouped_table! {
+    /// A `[[load]]`: an external load on one body.
+    pub struct LoadSpec {
+        pub base: LoadBase,
+        /// The pressure of shell pressure loads.
+        pub shell: shell::ShellLoadKeys,
+    }
 }
 
-#[derive(Debug, Deserialize)]
+crate::key_group! {
+    /// An external load on one body, ramped in time.
+    #[schemars(transform = with_defaults::<LoadDefaults>)]
+    pub struct LoadBase {
+        /// Label; load[k] without it.
+        pub name: Option<Spanned<String>>,
+        /// The loaded body's name.
+        pub body: Spanned<String>,
+        /// "acceleration" (N/kg on each particle), "force" (total, N); shells also "moment", "pressure".
+        pub kind: Spanned<String>,
+        /// The load vector at full ramp (m/s², N or N·m).
+        pub value: Option<Numbers>,
+        /// The particles it acts on (initial positions); the whole body without it.
+        pub region: Option<Spanned<RegionSpec>>,
+        /// Time history: "step", "linear" or "smooth".
+        pub ramp: Option<Spanned<String>>,
+        /// Ramp duration (s), > 0; required unless the ramp is a step.
+        pub ramp_time: Option<Spanned<f64>>,
+    }
+}
+
+/// A time series sampled from one body.
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(transform = with_defaults::<ProbeDefaults>)]
 pub struct ProbeSpec {
+    /// Series name; unique (energy, mass, timestep, monitors are reserved).
     pub name: Spanned<String>,
+    /// The sampled body's name.
     pub body: Spanned<String>,
+    /// What is sampled: "particle", "point", "line" or "region".
     pub kind: Spanned<String>,
+    /// A field of the body, optionally one component (`velocity.z`, `velocity.norm`); `count` for regions.
     pub quantity: Spanned<String>,
+    /// Particle probes: the particle's index.
     pub index: Option<Spanned<i64>>,
+    /// Point probes: where to interpolate (m).
     pub point: Option<Numbers>,
+    /// Line probes: the first point (m).
     pub start: Option<Numbers>,
+    /// Line probes: the last point (m).
     pub end: Option<Numbers>,
+    /// Line probes: evenly spaced points, 2–100 000.
     pub samples: Option<Spanned<i64>>,
+    /// Region probes: the box (current positions).
     pub region: Option<Spanned<RegionSpec>>,
+    /// Region probes: "sum", "mean", "min" or "max".
     pub reduce: Option<Spanned<String>>,
+}
+
+/// The JSON Schema of the scenario format (draft 2020-12). TOML has no null: optional keys are just not
+/// required.
+pub fn json_schema() -> schemars::Schema {
+    let mut schema =
+        schemars::generate::SchemaSettings::draft2020_12().into_generator().into_root_schema_for::<ScenarioSpec>();
+    let mut value = schema.to_value();
+    drop_null(&mut value);
+    schema = schemars::Schema::try_from(value).expect("still a schema");
+    schema
+}
+
+/// Removes the `null` alternatives serde's `Option` adds: a TOML key is absent, never null.
+fn drop_null(v: &mut serde_json::Value) {
+    use serde_json::Value;
+    let Value::Object(map) = v else {
+        if let Value::Array(items) = v {
+            items.iter_mut().for_each(drop_null);
+        }
+        return;
+    };
+    if let Some(Value::Array(types)) = map.get_mut("type") {
+        types.retain(|t| t != "null");
+        if types.len() == 1 {
+            let only = types.remove(0);
+            map.insert("type".into(), only);
+        }
+    }
+    if let Some(Value::Array(alternatives)) = map.get_mut("anyOf") {
+        alternatives.retain(|a| a.get("type").is_none_or(|t| t != "null"));
+        if alternatives.len() == 1 {
+            if let Some(Value::Object(only)) =
+                map.remove("anyOf").and_then(|mut a| a.as_array_mut().map(|a| a.remove(0)))
+            {
+                map.extend(only);
+            }
+        }
+    }
+    map.values_mut().for_each(drop_null);
 }

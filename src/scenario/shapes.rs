@@ -1,7 +1,11 @@
 //! Particle generators for the `shape` table of a body: lattice fills of boxes, spheres (circles in 2-D)
 //! and cylinders, single points, and point files.
 
+use super::check::{span, Checker};
+use super::keys::Given;
+use super::schema::{ShapeSpec, Spanned};
 use sph_core::Vec3;
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 /// A validated shape.
@@ -270,6 +274,167 @@ pub fn read_points(path: &Path, dim: usize) -> Result<Vec<Vec3>, String> {
         }
     }
     Ok(pts)
+}
+
+/// Shape keys without their key (defaults the checks below apply).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct ShapeDefaults {
+    /// Container wall layers.
+    pub layers: usize,
+    /// Shell cylinders: open ends.
+    pub caps: bool,
+}
+
+impl Default for ShapeDefaults {
+    fn default() -> Self {
+        Self { layers: 3, caps: false }
+    }
+}
+
+/// The keys of a shape table that are present, with their spans.
+pub fn shape_keys(spec: &ShapeSpec) -> [(&'static str, Option<Range<usize>>); 16] {
+    [
+        ("min", spec.min.given()),
+        ("max", spec.max.given()),
+        ("center", spec.center.given()),
+        ("radius", spec.radius.given()),
+        ("axis", spec.axis.given()),
+        ("length", spec.length.given()),
+        ("position", spec.position.given()),
+        ("path", spec.path.given()),
+        ("layers", spec.layers.given()),
+        ("open", spec.open.given()),
+        ("corner", spec.corner.given()),
+        ("edges", spec.edges.given()),
+        ("width", spec.width.given()),
+        ("twist", spec.twist.given()),
+        ("sector", spec.sector.given()),
+        ("caps", spec.caps.given()),
+    ]
+}
+
+/// Checks the `shape` of a lattice body (particles, fluid, wall).
+pub fn check(c: &mut Checker, s: &Spanned<ShapeSpec>) -> Option<Shape> {
+    let spec = s.get_ref();
+    let kind = c.one_of(&spec.kind, SHAPE_TYPES, "shape type")?;
+    // keys that this type does not use are refused, so a typo'd combination is not silently ignored
+    let used: &[&str] = match kind {
+        "box" => &["min", "max"],
+        "sphere" => &["center", "radius"],
+        "cylinder" => &["center", "radius", "axis", "length"],
+        "point" => &["position"],
+        "container" => &["min", "max", "layers", "open"],
+        _ => &["path"],
+    };
+    for (key, sp) in shape_keys(spec) {
+        if let Some(sp) = sp {
+            if !used.contains(&key) {
+                c.err(format!("shape type `{kind}` does not use `{key}`"), Some(sp));
+            }
+        }
+    }
+    let need = |c: &mut Checker, key: &str, present: bool| {
+        if !present {
+            c.err(format!("shape type `{kind}` needs the key `{key}`"), span(s));
+        }
+        present
+    };
+    match kind {
+        "box" | "container" => {
+            if !(need(c, "min", spec.min.is_some()) & need(c, "max", spec.max.is_some())) {
+                return None;
+            }
+            if kind == "box" {
+                check_box(c, s)
+            } else {
+                check_container(c, s)
+            }
+        }
+        "sphere" => {
+            if !(need(c, "center", spec.center.is_some()) & need(c, "radius", spec.radius.is_some())) {
+                return None;
+            }
+            let center = c.vector(spec.center.as_ref()?, "center");
+            let radius = c.positive(spec.radius.as_ref()?, "radius");
+            Some(Shape::Sphere { center: center?, radius: radius? })
+        }
+        "cylinder" => {
+            if c.dim == 2 {
+                c.err("cylinders exist in 3-D scenes only (use a box in 2-D)", span(&spec.kind));
+                return None;
+            }
+            let ok = need(c, "center", spec.center.is_some())
+                & need(c, "radius", spec.radius.is_some())
+                & need(c, "axis", spec.axis.is_some())
+                & need(c, "length", spec.length.is_some());
+            if !ok {
+                return None;
+            }
+            let center = c.vector(spec.center.as_ref()?, "center");
+            let radius = c.positive(spec.radius.as_ref()?, "radius");
+            let length = c.positive(spec.length.as_ref()?, "length");
+            let axis = c.axis(spec.axis.as_ref()?);
+            Some(Shape::Cylinder { center: center?, axis: axis?, radius: radius?, length: length? })
+        }
+        "point" => {
+            if !need(c, "position", spec.position.is_some()) {
+                return None;
+            }
+            Some(Shape::Point { position: c.vector(spec.position.as_ref()?, "position")? })
+        }
+        _ => {
+            if !need(c, "path", spec.path.is_some()) {
+                return None;
+            }
+            let p = spec.path.as_ref()?;
+            let path = c.dir.join(p.get_ref());
+            if !path.is_file() {
+                c.err(format!("point file `{}` not found", path.display()), span(p));
+                return None;
+            }
+            Some(Shape::File { path })
+        }
+    }
+}
+
+fn check_box(c: &mut Checker, s: &Spanned<ShapeSpec>) -> Option<Shape> {
+    let spec = s.get_ref();
+    let min = c.vector(spec.min.as_ref()?, "min");
+    let max = c.vector(spec.max.as_ref()?, "max");
+    let (min, max) = (min?, max?);
+    if (0..c.dim).any(|a| max[a] <= min[a]) {
+        c.err("box max must exceed min on every axis", span(s));
+        return None;
+    }
+    Some(Shape::Box { min, max })
+}
+
+fn check_container(c: &mut Checker, s: &Spanned<ShapeSpec>) -> Option<Shape> {
+    let spec = s.get_ref();
+    let min = c.vector(spec.min.as_ref()?, "min");
+    let max = c.vector(spec.max.as_ref()?, "max");
+    let layers = match &spec.layers {
+        None => Some(ShapeDefaults::default().layers),
+        Some(l) if (1..=20).contains(l.get_ref()) => Some(*l.get_ref() as usize),
+        Some(l) => {
+            c.err("layers must be between 1 and 20", span(l));
+            None
+        }
+    };
+    let mut open = [[false; 2]; 3];
+    let faces = ["-x", "+x", "-y", "+y", "-z", "+z"];
+    for f in spec.open.as_ref().map(|o| o.get_ref().as_slice()).unwrap_or(&[]) {
+        if let Some(face) = c.one_of(f, &faces[..2 * c.dim], "face") {
+            let k = faces.iter().position(|x| *x == face).unwrap_or(0);
+            open[k / 2][k % 2] = true;
+        }
+    }
+    let (min, max) = (min?, max?);
+    if (0..c.dim).any(|a| max[a] <= min[a]) {
+        c.err("container max must exceed min on every axis", span(s));
+        return None;
+    }
+    Some(Shape::Container { min, max, layers: layers?, open })
 }
 
 #[cfg(test)]
