@@ -90,11 +90,11 @@ impl Checker<'_> {
         Some((lo, hi))
     }
 
-    /// An optional `region`: `Ok(None)` for the whole body, `Err` when it is invalid (already reported).
-    pub fn optional_region(&mut self, region: &Option<Spanned<RegionSpec>>) -> Result<Option<(Vec3, Vec3)>, ()> {
+    /// An optional `region`: `Some(None)` for the whole body, `None` when it is invalid (already reported).
+    pub fn optional_region(&mut self, region: &Option<Spanned<RegionSpec>>) -> Option<Option<(Vec3, Vec3)>> {
         match region {
-            Some(r) => self.region(r).map(Some).ok_or(()),
-            None => Ok(None),
+            Some(r) => self.region(r).map(Some),
+            None => Some(None),
         }
     }
 

@@ -101,7 +101,7 @@ pub fn boundaries(cx: &mut BodyCx, bs: &BodySpec, body: &Body) {
         c.refuse_keys(bcs.shell.given(), |key| {
             format!("a boundary's `{key}` applies to shell bodies only (use `velocity`)")
         });
-        let Ok(region) = c.optional_region(&bcs.region) else {
+        let Some(region) = c.optional_region(&bcs.region) else {
             continue;
         };
         let mask = fix_mask(c, &bcs.fix);

@@ -36,7 +36,8 @@ fn keys_fit(c: &mut Checker, s: &Spanned<ShapeSpec>, kind: &str) -> bool {
     let optional = ["sector", "caps", "axis"];
     for key in used {
         let has = present.iter().any(|(k, sp)| k == key && sp.is_some());
-        if !has && !(optional.contains(key) && kind != "hemisphere") {
+        let required = !optional.contains(key) || kind == "hemisphere";
+        if !has && required {
             c.err(format!("shell shape type `{kind}` needs the key `{key}`"), span(s));
             missing = true;
         }
@@ -153,7 +154,8 @@ fn cylinder(c: &mut Checker, spec: &ShapeSpec, spacing: f64) -> Option<Result<Sh
         None => Some((0.0, 2.0 * PI)),
         Some(v) => {
             let xs = v.get_ref();
-            if xs.len() != 2 || !(xs[1] > xs[0]) || xs[1] - xs[0] > 360.0 {
+            let ascending = xs.len() == 2 && xs[1].partial_cmp(&xs[0]) == Some(std::cmp::Ordering::Greater);
+            if !ascending || xs[1] - xs[0] > 360.0 {
                 c.err("`sector` is [start, end] in degrees, with 0 < end − start ≤ 360", span(v));
                 None
             } else {

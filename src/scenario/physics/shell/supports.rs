@@ -53,7 +53,7 @@ pub(super) fn supports(c: &mut Checker, bs: &BodySpec, body: &Body, id: usize) -
     let mut supports = Vec::new();
     for (k, bc) in bs.boundary.iter().enumerate() {
         let bcs = bc.get_ref();
-        let Ok(region) = c.optional_region(&bcs.region) else {
+        let Some(region) = c.optional_region(&bcs.region) else {
             continue;
         };
         let Some((t, r)) = shell_fix(c, &bcs.fix) else {
