@@ -315,3 +315,39 @@ fn motion_belongs_to_wall_bodies() {
     assert_eq!((line, k.as_str()), (15, "body[0].motion"), "{msg}");
     assert!(msg.contains("`motion` applies to wall bodies only"), "{msg}");
 }
+
+#[test]
+fn each_physics_refuses_its_keys_on_bodies_of_other_kinds() {
+    // a shell table on a particles body
+    let (msg, line, _, key) = broken("spacing = 0.1\n", "spacing = 0.1\nshell = { thickness = 0.01 }\n");
+    assert_eq!((line, key.as_str()), (15, "body[0].shell"), "{msg}");
+    assert!(msg.contains("a `[body.shell]` table belongs to shell bodies only"), "{msg}");
+    // a fluid key on a shell body
+    let text = SHELL_GOOD.replacen("spacing = 0.25\n", "spacing = 0.25\nno_slip = true\n", 1);
+    let (msg, _, _, key) = first_error(&text, "no_slip on a shell");
+    assert_eq!(key, "body[0].no_slip", "{msg}");
+    assert!(msg.contains("`no_slip` applies to fluid bodies only"), "{msg}");
+    // a shell load kind on a particles body
+    let (msg, _, _, key) =
+        broken("[[probe]]", "[[load]]\nbody = \"b\"\nkind = \"moment\"\nvalue = [0.0, 0.0, 1.0]\n\n[[probe]]");
+    assert_eq!(key, "load[0].kind", "{msg}");
+    assert!(msg.contains("`moment` loads act on shell bodies; `b` is a particles body"), "{msg}");
+}
+
+#[test]
+fn keys_of_every_physics_are_known_in_the_shared_tables() {
+    // an unknown material key is refused at the key, and the keys every physics adds are listed
+    let (msg, line, col, key) = broken("density = 1000.0", "density = 1000.0\nyoungs = 1e9");
+    assert_eq!((line, col, key.as_str()), (9, 1, "material[0].youngs"), "{msg}");
+    assert!(
+        msg.contains("unknown field `youngs`") && msg.contains("`young`") && msg.contains("`sound_speed`"),
+        "{msg}"
+    );
+    // a required key of the shared part is still required
+    let (msg, _, _, key) = broken("density = 1000.0\n", "");
+    assert!(key.starts_with("material[0]"), "{key}: {msg}");
+    assert!(msg.contains("missing field `density`"), "{msg}");
+    // the kinds on offer are the registered physics
+    let (msg, _, _, _) = broken("kind = \"particles\"", "kind = \"rigid\"");
+    assert!(msg.contains("available kinds: particles, fluid, wall, shell"), "{msg}");
+}
