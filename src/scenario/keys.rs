@@ -2,8 +2,8 @@
 //! tables whose keys are split among the physics that own them.
 //!
 //! A `[[material]]` or `[[body]]` table is flat in the file (`sound_speed` and `young` sit side by side), but
-//! each physics declares its own keys as a *key group* ([`key_group!`]) in its own module. A table made of
-//! groups ([`grouped_table!`]) hands every key to the group that owns it, refuses keys no group owns with
+//! each physics declares its own keys as a *key group* ([`key_group!`](crate::key_group)) in its own module. A table made of
+//! groups ([`grouped_table!`](crate::grouped_table)) hands every key to the group that owns it, refuses keys no group owns with
 //! serde's own "unknown field" message (at the key's span), and publishes the union of the groups' JSON
 //! Schemas.
 
@@ -106,7 +106,7 @@ impl Given for bool {
     }
 }
 
-/// The keys one physics owns in a shared table (see [`key_group!`]).
+/// The keys one physics owns in a shared table (see [`key_group!`](crate::key_group)).
 pub trait KeyGroup: Sized + JsonSchema {
     /// The keys, as written in the file.
     const KEYS: &'static [&'static str];

@@ -136,7 +136,7 @@ crate::key_group! {
         pub name: Spanned<String>,
         /// "particles", "fluid", "wall" or "shell".
         pub kind: Spanned<String>,
-        /// A [[material]] name (optional for walls).
+        /// A `[[material]]` name (optional for walls).
         pub material: Option<Spanned<String>>,
         /// Initial inter-particle spacing Δx (m), > 0 (times the quality's factor).
         pub spacing: Spanned<f64>,
@@ -245,7 +245,7 @@ crate::key_group! {
 #[serde(deny_unknown_fields)]
 #[schemars(transform = with_defaults::<PlaneDefaults>)]
 pub struct PlaneSpec {
-    /// Label; plane[k] without it.
+    /// Label; `plane[k]` without it.
     pub name: Option<Spanned<String>>,
     /// A point of the plane (m).
     pub point: Numbers,
@@ -270,7 +270,7 @@ crate::key_group! {
     /// An external load on one body, ramped in time.
     #[schemars(transform = with_defaults::<LoadDefaults>)]
     pub struct LoadBase {
-        /// Label; load[k] without it.
+        /// Label; `load[k]` without it.
         pub name: Option<Spanned<String>>,
         /// The loaded body's name.
         pub body: Spanned<String>,

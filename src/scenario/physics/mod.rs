@@ -3,8 +3,21 @@
 //! its stages. The build ([`super::build`]) resolves a body's kind through [`registry`] and calls the
 //! physics' [`Physics`] methods; it knows no physics by name.
 //!
-//! Adding a body kind: a module here with a [`Physics`] impl, its line in [`registry`], and, if it adds keys
-//! to a shared table, its key group's line in that table ([`super::schema`]).
+//! Adding a body kind (say `solid`):
+//! 1. `physics/solid.rs`: its key groups ([`crate::key_group!`]) with doc comments (units, ranges) and a
+//!    `Default` struct of their defaults (`#[schemars(transform = with_defaults::<…>)]`), and a type that
+//!    implements [`Physics`]: [`Physics::body`] checks and builds one body (lattice bodies start from
+//!    [`lattice::body`]), [`Physics::stages`] pushes its stages in their [`Slot`]s, [`Physics::refuse_on`]
+//!    refuses its keys on bodies of other kinds.
+//! 2. Its line in [`registry`] (and `pub mod solid;` here).
+//! 3. If it adds keys to a shared table, its group's line in that table in [`super::schema`]
+//!    (`pub solid: solid::SolidBodyKeys,` in `BodySpec`, likewise `MaterialSpec`, `BoundarySpec`, `LoadSpec`).
+//! 4. Its keys in `docs/scenarios.md` (`tests/schema.rs` fails until every key is there), an example in
+//!    `scenarios/` (validated against the schema and loaded by `tests/scenarios.rs`), and its refusals in
+//!    `tests/scenario_errors.rs`.
+//!
+//! A new material model of an existing physics is a key group in that physics' module and its line in
+//! `MaterialSpec`.
 
 pub mod ballistic;
 pub mod fluid;
