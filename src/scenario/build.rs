@@ -22,8 +22,7 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
     let mut c = Checker { diags: Vec::new(), dim: 3, dir: &dir };
     let fail = |c: Checker| ScenarioError::new(path, text, c.diags);
 
-    let has = |k: &str| spec.body.iter().any(|b| b.get_ref().kind.get_ref() == k);
-    let settings = settings(&mut c, spec.simulation.get_ref(), Families { fluid: has("fluid"), shell: has("shell") });
+    let settings = settings(&mut c, spec.simulation.get_ref(), Families::of(&spec.body));
     let materials = Materials::check(&mut c, &spec.material);
     if spec.body.is_empty() {
         c.err_help("the scenario has no body", span(&spec.simulation), "add a [[body]] table");

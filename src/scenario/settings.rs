@@ -2,10 +2,11 @@
 
 use super::check::{span, Checker};
 use super::presets::{self, Preset};
-use super::schema::SimulationSpec;
+use super::schema::{BodySpec, SimulationSpec, Spanned};
 use serde::Serialize;
 use sph_core::kernel::KernelKind;
 use sph_core::schedule::TimeStepPolicy;
+use sph_core::world::BodyKind;
 use sph_core::Vec3;
 
 /// The `quality` presets (see [`super::presets`]): a spacing multiplier and knob defaults from the
@@ -97,6 +98,14 @@ impl Settings {
 pub struct Families {
     pub fluid: bool,
     pub shell: bool,
+}
+
+impl Families {
+    /// The families of the bodies' declared kinds.
+    pub fn of(bodies: &[Spanned<BodySpec>]) -> Self {
+        let has = |kind: BodyKind| bodies.iter().any(|b| b.get_ref().kind.get_ref() == kind.name());
+        Self { fluid: has(BodyKind::Fluid), shell: has(BodyKind::Shell) }
+    }
 }
 
 /// Checks `[simulation]`; `None` when a value the build needs is invalid (reported).
