@@ -43,6 +43,8 @@ pub struct SimulationDefaults {
     pub dimension: usize,
     pub courant: f64,
     pub threads: usize,
+    /// Zero (not in the schema: its length is the scene's dimension).
+    #[serde(skip)]
     pub gravity: [f64; 3],
     pub kernel: String,
     pub smoothing_ratio: f64,

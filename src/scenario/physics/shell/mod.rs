@@ -101,6 +101,8 @@ pub struct ShellDefaults {
     pub rotary_inertia: String,
     pub shear_stabilisation: f64,
     pub relaxation: String,
+    /// Not in the schema: giving the key (even this value) also ends the run once converged.
+    #[serde(skip)]
     pub relaxation_tolerance: f64,
     pub relaxation_load_steps: u32,
     pub hourglass: f64,
