@@ -123,11 +123,14 @@ impl<'s> Physics<'s> for Fluid<'s> {
     fn refuse_on(&self, c: &mut Checker, body: &BodySpec, material: Option<&MaterialSpec>) {
         c.refuse_keys(body.fluid.given(), |key| format!("`{key}` applies to fluid bodies only"));
         // physical properties such as `sound_speed` may be shared; a switch that would do nothing may not
-        if let Some(v) = material.and_then(|m| m.fluid.gradient_correction.as_ref()) {
+        let Some(m) = material else {
+            return;
+        };
+        if let Some(v) = &m.fluid.gradient_correction {
             c.err_help(
                 format!(
                     "`gradient_correction` of material `{}` applies to fluids only, and body `{}` is a {}",
-                    material.map_or("", |m| m.name.get_ref()),
+                    m.name.get_ref(),
                     body.name.get_ref(),
                     body.kind.get_ref()
                 ),
