@@ -91,3 +91,52 @@ fn a_fluid_and_a_shell_in_one_scene_each_evolve_as_alone() {
     let at = |n: &str| names.iter().position(|s| s.starts_with(n)).unwrap_or_else(|| panic!("no stage {n}: {names:?}"));
     assert!(at("gravity") < at("fluid:") && at("pressure") < at("shell:") && at("shell:") < at("support"), "{names:?}");
 }
+
+/// The shell scene of [`SHELL`], under gravity: single rate at a step below the shell's own limit, and
+/// sub-cycled under a main step five times longer.
+fn shell_scene(dt: f64, subcycle: bool) -> String {
+    let sim = SIM.replace("dt = 3e-6", &format!("dt = {dt:e}"));
+    let shell = if subcycle { SHELL.replace("[body.shell]", "subcycle = true\n[body.shell]") } else { SHELL.into() };
+    format!("{sim}{shell}")
+}
+
+fn run_until(text: &str, until: f64) -> fissure::scene::Scene {
+    let mut s = scene(text);
+    s.init().unwrap();
+    while s.time() < until {
+        s.step_until(until).unwrap();
+    }
+    s
+}
+
+#[test]
+fn a_subcycled_shell_matches_the_single_rate_run_and_keeps_its_energy_balance() {
+    // the shell's own limit is 3.8e-6 s: sub-cycling at the default Courant factor 0.2 takes k = 20
+    // sub-steps of 7.5e-7 s in each 1.5e-5 s step; the single-rate run takes the same step, the reference a
+    // quarter of it
+    let reference = run_until(&shell_scene(1.875e-7, false), 2e-3);
+    let single = run_until(&shell_scene(7.5e-7, false), 2e-3);
+    let sub = run_until(&shell_scene(1.5e-5, true), 2e-3);
+    let groups = sub.schedule.groups();
+    assert_eq!(groups.len(), 2);
+    assert_eq!(groups[1].name, "plate");
+    assert!(groups[1].steps >= 5 * groups[0].steps, "{groups:?}");
+    // gravity (scene-wide) is the held force; the pressure and the clamp are the shell's own stages
+    let x = |s: &fissure::scene::Scene| s.world.bodies[0].particles.position.clone();
+    let err =
+        |s: &fissure::scene::Scene| x(s).iter().zip(x(&reference)).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+    let sag = x(&reference).iter().map(|p| 0.5 - p.z).fold(0.0, f64::max);
+    let (e_single, e_sub) = (err(&single), err(&sub));
+    assert!(sag > 1e-6, "the plate barely moved ({sag:e} m)");
+    assert!(
+        e_sub < 2.0 * e_single.max(1e-6 * sag),
+        "sub-cycled {e_sub:e} m from the reference (single rate {e_single:e}, sag {sag:e})"
+    );
+    let e0 = run_until(&shell_scene(1.5e-5, true), 0.0).energies().balance();
+    let e = sub.energies();
+    let scale = e.kinetic.abs() + e.internal.abs() + e.external_work.abs();
+    assert!((e.balance() - e0).abs() < 1e-3 * scale, "balance moved by {:e} of {scale:e}", e.balance() - e0);
+    // the same shell under the same main step, single rate, is refused: the step exceeds its limit
+    let mut refused = scene(&shell_scene(1.5e-5, false));
+    assert!(refused.step_until(2e-3).is_err());
+}
