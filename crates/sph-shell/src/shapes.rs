@@ -1,4 +1,4 @@
-//! MLS shape functions of a shell's initial surface at any point ([`ShapeSearch`]: a neighbour grid over the
+//! MLS shape functions of a shell's initial surface at any point (`ShapeSearch`: a neighbour grid over the
 //! initial positions, queried at stress points, particles or load points), and the transposition of the
 //! compressed (CSR) lists that map stress points to particles and back.
 

@@ -31,7 +31,7 @@
 //!
 //! The law's per-stress-point history is committed in `after_kick`: the trial state written by the step's
 //! force evaluation at t_{n+1} becomes the committed one once the step has been taken. Any other evaluation
-//! ([`ShellStage::evaluate`] called by the Newton solver's probes, or the evaluation at t = 0) only writes
+//! (`ShellStage::evaluate` called by the Newton solver's probes, or the evaluation at t = 0) only writes
 //! the stage's trial buffer.
 
 use crate::body::{ShellData, ShellError};
