@@ -54,7 +54,7 @@ impl FieldRef<'_> {
 
 /// The first index whose value is not `ok`: the common all-good case in parallel blocks (`position_first`
 /// pays an atomic load per element), the position only when something is wrong.
-fn first_bad<T: Sync>(v: &[T], ok: impl Fn(&T) -> bool + Sync) -> Option<usize> {
+pub fn first_bad<T: Sync>(v: &[T], ok: impl Fn(&T) -> bool + Sync) -> Option<usize> {
     if v.par_chunks(4096).all(|c| c.iter().all(&ok)) {
         return None;
     }

@@ -6,7 +6,7 @@ use crate::constitutive::PointHistory;
 use crate::material::ShellParams;
 use crate::mls;
 use rayon::prelude::*;
-use sph_core::particles::{FieldMut, FieldRef, ParticleSet};
+use sph_core::particles::{first_bad, FieldMut, FieldRef, ParticleSet};
 use sph_core::world::{Body, BodyData, BodyKind};
 use sph_core::{Mat3, Vec3};
 use std::any::Any;
@@ -133,11 +133,11 @@ impl ShellData {
     /// finite, and that field's name (the shell stage checks it at the end of its hooks, the schedule after
     /// every step with the kinematic fields).
     pub fn first_non_finite(&self) -> Option<(usize, &'static str)> {
-        let bad = |v: &[f64]| v.iter().any(|x| !x.is_finite());
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         let fields = [
-            ("angular_velocity", self.angular_velocity.par_iter().position_first(|w| bad(w.as_slice()))),
-            ("rotation", self.rotation.par_iter().position_first(|q| bad(q.as_slice()))),
-            ("thickness", self.thickness.par_iter().position_first(|h| !h.is_finite())),
+            ("angular_velocity", first_bad(&self.angular_velocity, |w| finite(w.as_slice()))),
+            ("rotation", first_bad(&self.rotation, |q| finite(q.as_slice()))),
+            ("thickness", first_bad(&self.thickness, |h| h.is_finite())),
         ];
         fields.into_iter().find_map(|(name, i)| i.map(|i| (i, name)))
     }

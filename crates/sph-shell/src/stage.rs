@@ -565,9 +565,10 @@ impl Stage for ShellStage {
             *w += alpha[i] * (0.5 * ctx.dt);
             *w -= dir[i] * w.dot(&dir[i]);
         });
-        // the step is taken: its evaluation at t_{n+1} becomes the committed history
+        // the step is taken: its evaluation at t_{n+1} becomes the committed history; the schedule then
+        // checks every field of the body, ShellData's included
         self.commit(world);
-        self.check_finite(world, ctx.time)
+        Ok(())
     }
     fn energy(&self, world: &World) -> EnergyShare {
         let d = world.bodies[self.body].get::<ShellData>().expect("shell data");
