@@ -230,7 +230,7 @@ impl Schedule {
         for g in &self.groups {
             let limit = self.limit_of(world, g.stages.iter().copied());
             let (k, why) = match limit {
-                Some(l) => (((dt / (g.spec.courant * l.dt)) - 1e-9).ceil().max(1.0), l.reason),
+                Some(l) => (substep_count(dt, g.spec.courant, l.dt), l.reason),
                 None => (1.0, "no limit".to_string()),
             };
             v.push((g.report.clone(), names(&g.stages), dt / k, why, k as u64));
@@ -265,14 +265,10 @@ impl Schedule {
         }
         let ctx = StepCtx { time: world.time, dt: 0.0, step: world.step };
         self.refresh_grid(world);
-        if self.groups.is_empty() {
-            self.evaluate_forces(world, &ctx, None)?;
-        } else {
-            for g in 0..self.groups.len() {
-                self.group_forces(world, g, &ctx)?;
-            }
-            self.outer_forces(world, &ctx)?;
+        for g in 0..self.groups.len() {
+            self.group_forces(world, g, &ctx)?;
         }
+        self.outer_forces(world, &ctx)?;
         self.initialised = true;
         check_finite(world)
     }
@@ -319,46 +315,20 @@ impl Schedule {
         }
     }
 
-    /// Advances the world by `dt`.
+    /// Advances the world by `dt`: the main bodies kick and drift over Δt; each sub-cycled group then takes
+    /// its k sub-steps to t_{n+1} under the forces the main stages left on its bodies; the main stages then
+    /// evaluate at t_{n+1} (with the groups' bodies there too), which sets the held forces for the next step.
+    /// Without sub-cycled groups this is the plain kick–drift–kick of every body and stage.
     pub fn step(&mut self, world: &mut World, dt: f64) -> Result<(), SimError> {
         self.init(world)?;
-        if !self.groups.is_empty() {
-            return self.step_grouped(world, dt);
-        }
-        let ctx0 = StepCtx { time: world.time, dt, step: world.step };
-        let t0 = Instant::now();
-        kick(world, 0.5 * dt, None);
-        self.timings.integrate += t0.elapsed();
-        self.run_hook(world, &ctx0, Hook::BeforeDrift, None)?;
-        let t0 = Instant::now();
-        drift(world, dt, None);
-        world.time += dt;
-        self.timings.integrate += t0.elapsed();
-        let ctx = StepCtx { time: world.time, dt, step: world.step };
-        self.run_hook(world, &ctx, Hook::AfterDrift, None)?;
-        self.refresh_grid(world);
-        self.evaluate_forces(world, &ctx, None)?;
-        let t0 = Instant::now();
-        kick(world, 0.5 * dt, None);
-        self.timings.integrate += t0.elapsed();
-        self.run_hook(world, &ctx, Hook::AfterKick, None)?;
-        world.step += 1;
-        self.outer_report.record(dt, 1);
-        check_finite(world)
-    }
-
-    /// A step with sub-cycled groups: the main bodies kick and drift over Δt; each group then takes its k
-    /// sub-steps to t_{n+1} under the forces the main stages left on its bodies; the main stages then
-    /// evaluate at t_{n+1} (with the groups' bodies there too), which sets the held forces for the next step.
-    fn step_grouped(&mut self, world: &mut World, dt: f64) -> Result<(), SimError> {
         let main = self.main_bodies(world);
         let ctx0 = StepCtx { time: world.time, dt, step: world.step };
         let t0 = Instant::now();
-        kick(world, 0.5 * dt, Some(&main));
+        kick(world, 0.5 * dt, &main);
         self.timings.integrate += t0.elapsed();
-        self.run_hook(world, &ctx0, Hook::BeforeDrift, Some(usize::MAX))?;
+        self.run_hook(world, &ctx0, Hook::BeforeDrift, Members::Main)?;
         let t0 = Instant::now();
-        drift(world, dt, Some(&main));
+        drift(world, dt, &main);
         self.timings.integrate += t0.elapsed();
         let (t_start, t_end) = (world.time, world.time + dt);
         for g in 0..self.groups.len() {
@@ -367,13 +337,13 @@ impl Schedule {
         }
         world.time = t_end;
         let ctx = StepCtx { time: t_end, dt, step: world.step };
-        self.run_hook(world, &ctx, Hook::AfterDrift, Some(usize::MAX))?;
+        self.run_hook(world, &ctx, Hook::AfterDrift, Members::Main)?;
         self.refresh_grid(world);
         self.outer_forces(world, &ctx)?;
         let t0 = Instant::now();
-        kick(world, 0.5 * dt, Some(&main));
+        kick(world, 0.5 * dt, &main);
         self.timings.integrate += t0.elapsed();
-        self.run_hook(world, &ctx, Hook::AfterKick, Some(usize::MAX))?;
+        self.run_hook(world, &ctx, Hook::AfterKick, Members::Main)?;
         world.step += 1;
         self.outer_report.record(dt, 1);
         check_finite(world)
@@ -384,7 +354,7 @@ impl Schedule {
         let limit = self.limit_of(world, self.groups[g].stages.clone().into_iter());
         let courant = self.groups[g].spec.courant;
         let k = match &limit {
-            Some(l) if l.dt.is_finite() && l.dt > 0.0 => (dt / (courant * l.dt) - 1e-9).ceil().max(1.0),
+            Some(l) if l.dt.is_finite() && l.dt > 0.0 => substep_count(dt, courant, l.dt),
             Some(l) => {
                 return Err(SimError::TimeStep { time: world.time, dt: l.dt, min: 0.0, reason: l.reason.clone() });
             }
@@ -394,21 +364,21 @@ impl Schedule {
         let mask = self.group_mask(world, g);
         for j in 0..n {
             let t0 = Instant::now();
-            kick(world, 0.5 * h, Some(&mask));
+            kick(world, 0.5 * h, &mask);
             self.timings.integrate += t0.elapsed();
             let ctx0 = StepCtx { time: world.time, dt: h, step: world.step };
-            self.run_hook(world, &ctx0, Hook::BeforeDrift, Some(g))?;
+            self.run_hook(world, &ctx0, Hook::BeforeDrift, Members::Group(g))?;
             let t0 = Instant::now();
-            drift(world, h, Some(&mask));
+            drift(world, h, &mask);
             world.time = if j + 1 == n { t_end } else { world.time + h };
             self.timings.integrate += t0.elapsed();
             let ctx = StepCtx { time: world.time, dt: h, step: world.step };
-            self.run_hook(world, &ctx, Hook::AfterDrift, Some(g))?;
+            self.run_hook(world, &ctx, Hook::AfterDrift, Members::Group(g))?;
             self.group_forces(world, g, &ctx)?;
             let t0 = Instant::now();
-            kick(world, 0.5 * h, Some(&mask));
+            kick(world, 0.5 * h, &mask);
             self.timings.integrate += t0.elapsed();
-            self.run_hook(world, &ctx, Hook::AfterKick, Some(g))?;
+            self.run_hook(world, &ctx, Hook::AfterKick, Members::Group(g))?;
         }
         let r = &mut self.groups[g].report;
         r.record(h, n);
@@ -442,7 +412,7 @@ impl Schedule {
         for &b in &bodies {
             clear_forces(&mut world.bodies[b]);
         }
-        self.evaluate_forces(world, ctx, Some(g))?;
+        self.evaluate_stages(world, ctx, Members::Group(g))?;
         let group = &mut self.groups[g];
         for (k, &b) in bodies.iter().enumerate() {
             let a = &mut world.bodies[b].particles.acceleration;
@@ -457,18 +427,16 @@ impl Schedule {
     /// The main stages' forces at t_{n+1}: what they put on a group's bodies is held for its next sub-steps;
     /// those bodies' accelerations become their group's internal part plus the new held part.
     fn outer_forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
-        for b in world.bodies.iter_mut() {
-            b.particles.acceleration.par_iter_mut().with_min_len(4096).for_each(|a| *a = Vec3::zeros());
-        }
+        // a group's bodies keep their components' accumulators: only the group's own stages write them
         let main = self.main_bodies(world);
         for (b, body) in world.bodies.iter_mut().enumerate() {
             if main[b] {
-                for c in body.components.iter_mut() {
-                    c.clear_accumulators();
-                }
+                clear_forces(body);
+            } else {
+                body.particles.acceleration.par_iter_mut().for_each(|a| *a = Vec3::zeros());
             }
         }
-        self.evaluate_stages(world, ctx, Some(usize::MAX))?;
+        self.evaluate_stages(world, ctx, Members::Main)?;
         for group in &mut self.groups {
             for (k, &b) in group.spec.bodies.iter().enumerate() {
                 let a = &mut world.bodies[b].particles.acceleration;
@@ -481,8 +449,8 @@ impl Schedule {
         Ok(())
     }
 
-    /// Runs one hook of the stages of `group` (None: every stage; `usize::MAX`: the main step's stages).
-    fn run_hook(&mut self, world: &mut World, ctx: &StepCtx, hook: Hook, group: Option<usize>) -> Result<(), SimError> {
+    /// Runs one hook of the stages of `group`.
+    fn run_hook(&mut self, world: &mut World, ctx: &StepCtx, hook: Hook, group: Members) -> Result<(), SimError> {
         for k in self.members(group) {
             let t = Instant::now();
             let s = &mut self.stages[k];
@@ -496,12 +464,11 @@ impl Schedule {
         Ok(())
     }
 
-    /// Indices of the stages of `group` (see [`Schedule::run_hook`]), in schedule order.
-    fn members(&self, group: Option<usize>) -> Vec<usize> {
+    /// Indices of the stages of `group`, in schedule order.
+    fn members(&self, group: Members) -> Vec<usize> {
         match group {
-            None => (0..self.stages.len()).collect(),
-            Some(usize::MAX) => (0..self.stages.len()).filter(|&k| self.outer[k]).collect(),
-            Some(g) => self.groups[g].stages.clone(),
+            Members::Main => (0..self.stages.len()).filter(|&k| self.outer[k]).collect(),
+            Members::Group(g) => self.groups[g].stages.clone(),
         }
     }
 
@@ -513,17 +480,7 @@ impl Schedule {
         }
     }
 
-    /// Zeroes every body's accelerations (None) and runs the force hooks of `group`.
-    fn evaluate_forces(&mut self, world: &mut World, ctx: &StepCtx, group: Option<usize>) -> Result<(), SimError> {
-        if group.is_none() {
-            for b in &mut world.bodies {
-                clear_forces(b);
-            }
-        }
-        self.evaluate_stages(world, ctx, group)
-    }
-
-    fn evaluate_stages(&mut self, world: &mut World, ctx: &StepCtx, group: Option<usize>) -> Result<(), SimError> {
+    fn evaluate_stages(&mut self, world: &mut World, ctx: &StepCtx, group: Members) -> Result<(), SimError> {
         for k in self.members(group) {
             let t = Instant::now();
             self.stages[k].forces(world, ctx)?;
@@ -547,6 +504,18 @@ impl Schedule {
     }
 }
 
+/// The stages a pass runs: those of the main step, or those of one sub-cycled group.
+#[derive(Clone, Copy)]
+enum Members {
+    Main,
+    Group(usize),
+}
+
+/// k = ⌈Δt / (courant × limit)⌉ sub-steps, at least one (as a float: the sub-step is Δt / k).
+fn substep_count(dt: f64, courant: f64, limit: f64) -> f64 {
+    (dt / (courant * limit) - 1e-9).ceil().max(1.0)
+}
+
 #[derive(Clone, Copy)]
 enum Hook {
     BeforeDrift,
@@ -562,17 +531,17 @@ fn clear_forces(b: &mut crate::world::Body) {
     }
 }
 
-/// v += a h for every moving body (of those `only` marks).
-fn kick(world: &mut World, h: f64, only: Option<&[bool]>) {
-    for (_, b) in world.bodies.iter_mut().enumerate().filter(|(k, b)| !b.fixed && only.is_none_or(|m| m[*k])) {
+/// v += a h for every moving body of those `only` marks.
+fn kick(world: &mut World, h: f64, only: &[bool]) {
+    for (_, b) in world.bodies.iter_mut().enumerate().filter(|(k, b)| !b.fixed && only[*k]) {
         let p = &mut b.particles;
         p.velocity.par_iter_mut().zip(p.acceleration.par_iter()).with_min_len(4096).for_each(|(v, a)| *v += a * h);
     }
 }
 
-/// x += v dt for every moving body (of those `only` marks).
-fn drift(world: &mut World, dt: f64, only: Option<&[bool]>) {
-    for (_, b) in world.bodies.iter_mut().enumerate().filter(|(k, b)| !b.fixed && only.is_none_or(|m| m[*k])) {
+/// x += v dt for every moving body of those `only` marks.
+fn drift(world: &mut World, dt: f64, only: &[bool]) {
+    for (_, b) in world.bodies.iter_mut().enumerate().filter(|(k, b)| !b.fixed && only[*k]) {
         let p = &mut b.particles;
         p.position.par_iter_mut().zip(p.velocity.par_iter()).with_min_len(4096).for_each(|(x, v)| *x += v * dt);
     }
