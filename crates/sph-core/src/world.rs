@@ -105,9 +105,6 @@ impl Components {
     pub fn iter_mut(&mut self) -> impl Iterator<Item = &mut Box<dyn BodyData>> {
         self.0.iter_mut()
     }
-    pub fn is_empty(&self) -> bool {
-        self.0.is_empty()
-    }
 }
 
 /// One body: a named particle set of one kind, with the components its physics add.
@@ -158,11 +155,6 @@ impl Body {
     pub fn insert<T: BodyData>(&mut self, c: T) {
         self.components.insert(c)
     }
-    /// The particles and one component, borrowed together.
-    pub fn parts_mut<T: BodyData>(&mut self) -> (&mut ParticleSet, Option<&mut T>) {
-        (&mut self.particles, self.components.get_mut())
-    }
-
     /// Keeps the particles with `keep[i]` (in order) and drops the others, in every field of the particles
     /// and of every component.
     pub fn retain(&mut self, keep: &[bool]) {
