@@ -43,6 +43,10 @@ pub struct ShellData {
     pub area: Vec<f64>,
     /// Current thickness (from the plane-stress through-thickness strain), m.
     pub thickness: Vec<f64>,
+    /// Cumulated equivalent plastic strain, interpolated from the stress points (0 for elastic laws).
+    pub plastic_strain: Vec<f64>,
+    /// Whether the body's law is plastic (then `plastic_strain` is an output field).
+    pub plastic: bool,
     pub triangles: Vec<[u32; 3]>,
     /// ‖internal forces‖ at the last evaluation (the scale of the residual in dynamic relaxation).
     pub internal_force_norm: f64,
@@ -54,12 +58,16 @@ pub struct ShellData {
 
 impl BodyData for ShellData {
     fn fields(&self) -> Vec<(&'static str, FieldRef<'_>)> {
-        vec![
+        let mut fields = vec![
             ("displacement", FieldRef::Vector(&self.displacement)),
             ("normal", FieldRef::Vector(&self.director)),
             ("angular_velocity", FieldRef::Vector(&self.angular_velocity)),
             ("thickness", FieldRef::Scalar(&self.thickness)),
-        ]
+        ];
+        if self.plastic {
+            fields.push(("plastic_strain", FieldRef::Scalar(&self.plastic_strain)));
+        }
+        fields
     }
     /// Every per-particle array (the triangles and the stress points' history are not per particle).
     fn per_particle(&mut self) -> Vec<FieldMut<'_>> {
@@ -74,6 +82,7 @@ impl BodyData for ShellData {
             FieldMut::Scalar(&mut self.inertia),
             FieldMut::Scalar(&mut self.area),
             FieldMut::Scalar(&mut self.thickness),
+            FieldMut::Scalar(&mut self.plastic_strain),
         ]
     }
     /// The shell's torques and the loads' moments accumulate into the angular accelerations.
@@ -118,6 +127,8 @@ pub fn shell_body(
         inertia: area.iter().map(|a| rho * h * h * h / 12.0 * a * s).collect(),
         area,
         thickness: vec![h; n],
+        plastic_strain: vec![0.0; n],
+        plastic: params.plasticity.is_some(),
         triangles: mesh.triangles.clone(),
         internal_force_norm: 0.0,
         history: PointHistory::default(),

@@ -32,13 +32,22 @@ pub struct Resultants {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Response {
     pub resultants: Resultants,
-    /// Stored (recoverable) energy per unit initial area: membrane, shear, bending parts, J/m².
+    /// Stored (recoverable) energy per unit initial area, from the elastic strains: membrane, shear, bending
+    /// parts, J/m².
     pub energy: [f64; 3],
-    /// Rate of energy dissipated by the law itself (plastic work, damage), W/m²; the stage integrates it as
-    /// Δt × rate, so an evaluation at Δt = 0 (a Newton probe) adds nothing. 0 for elastic laws.
-    pub dissipation: f64,
-    /// Through-thickness strain ε₃₃ (for the thickness output, §12).
-    pub thickness_strain: f64,
+    /// Plastic work per unit initial area done between the committed state and this trial state, J/m² (≥ 0;
+    /// 0 for elastic laws). The stage adds it to the body's plastic-work account only when it commits the
+    /// step, so repeated evaluations (Newton probes, the evaluation at t = 0) count nothing twice.
+    pub plastic_work: f64,
+    /// Thickness stretch λ₃ = h/h₀ (elastic and plastic parts), for the thickness output (§12).
+    pub thickness_stretch: f64,
+    /// Cumulated equivalent plastic strain p at the trial state (the largest over the layers of a layered
+    /// law); 0 for elastic laws.
+    pub plastic_strain: f64,
+    /// Whether the point flows plastically in this increment (the stage's membrane and bending viscosity is
+    /// off at such points: the flow dissipates by itself, and a viscous stress there would add to the
+    /// yield strength).
+    pub yielding: bool,
 }
 
 /// The state a law is evaluated at.
@@ -182,7 +191,7 @@ impl LinearElastic {
         }
     }
     /// C m, in orthonormal components.
-    fn plane(&self, m: &Matrix2<f64>) -> Matrix2<f64> {
+    pub(crate) fn plane(&self, m: &Matrix2<f64>) -> Matrix2<f64> {
         let nu = self.poisson;
         Matrix2::new(
             m[(0, 0)] + nu * m[(1, 1)],
@@ -191,7 +200,7 @@ impl LinearElastic {
             m[(1, 1)] + nu * m[(0, 0)],
         ) * self.plane_modulus
     }
-    fn bending_factor(&self) -> f64 {
+    pub(crate) fn bending_factor(&self) -> f64 {
         let h0 = self.thickness;
         h0 * h0 * h0 / 12.0
     }
@@ -208,8 +217,10 @@ impl ShellLaw for LinearElastic {
         Response {
             energy: [0.5 * nn.component_mul(e).sum(), 0.5 * tt.dot(g), 0.5 * mm.component_mul(kap).sum()],
             resultants: Resultants { membrane: nn, shear: tt, bending: mm },
-            dissipation: 0.0,
-            thickness_strain: -nu / (1.0 - nu) * (e[(0, 0)] + e[(1, 1)]),
+            plastic_work: 0.0,
+            thickness_stretch: 1.0 - nu / (1.0 - nu) * (e[(0, 0)] + e[(1, 1)]),
+            plastic_strain: 0.0,
+            yielding: false,
         }
     }
 }
@@ -238,15 +249,21 @@ impl Viscosity {
             speed: params.material.membrane_speed(),
         })
     }
-    /// The viscous resultants for strain rates `rate`, and their power per unit area (≥ 0).
-    pub fn resultants(&self, rate: &Strains) -> (Resultants, f64) {
+    /// The viscous resultants for strain rates `rate`, and their power per unit area (≥ 0). Without
+    /// `membrane_bending` (a point that flows plastically) only the transverse shear term acts.
+    pub fn resultants(&self, rate: &Strains, membrane_bending: bool) -> (Resultants, f64) {
         let (de, dg, dk) = (&rate.membrane, &rate.shear, &rate.bending);
         let (ell, c) = (self.spacing, self.speed);
         let h0 = self.elastic.thickness;
         let tau = |rate: f64| (self.alpha * ell * c + self.beta * ell * ell * rate) / (c * c);
-        let (tm, ts, tb) = (tau(de.norm()), tau(dg.norm()), tau(0.5 * h0 * dk.norm()));
-        let nv = self.elastic.plane(de) * (h0 * tm);
+        let ts = tau(dg.norm());
         let tv = dg * (self.elastic.shear_stiffness * h0 * ts);
+        if !membrane_bending {
+            let zero = Matrix2::zeros();
+            return (Resultants { membrane: zero, shear: tv, bending: zero }, tv.dot(dg));
+        }
+        let (tm, tb) = (tau(de.norm()), tau(0.5 * h0 * dk.norm()));
+        let nv = self.elastic.plane(de) * (h0 * tm);
         let mv = self.elastic.plane(dk) * (self.elastic.bending_factor() * tb);
         let power = nv.component_mul(de).sum() + tv.dot(dg) + mv.component_mul(dk).sum();
         (Resultants { membrane: nv, shear: tv, bending: mv }, power)

@@ -37,6 +37,7 @@ pub mod material;
 pub mod mesh;
 pub mod mls;
 pub mod newton;
+pub mod plasticity;
 pub mod relaxation;
 pub mod shapes;
 pub mod shell;

@@ -29,6 +29,40 @@ impl ShellMaterial {
     }
 }
 
+/// Rate hardening of the Cowper–Symonds form: the yield stress is multiplied by 1 + (ε̇/D)^(1/q), with ε̇
+/// the equivalent strain rate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CowperSymonds {
+    /// D, 1/s.
+    pub d: f64,
+    /// q (dimensionless).
+    pub q: f64,
+}
+
+/// How the plastic flow is integrated over the thickness.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PlasticModel {
+    /// Ilyushin's yield function of the membrane and bending resultants (the paper's eq. 22, with the
+    /// absolute value on the coupling term): one return per stress point. `alpha` is the paper's α (2/3:
+    /// the section yields at the fully plastic moment M₀ = σy h²/4; 1: at the elastic-limit moment σy h²/6).
+    Ilyushin { alpha: f64 },
+    /// Plane-stress J2 plasticity at `points` points through the thickness (Gauss–Lobatto), resultants
+    /// integrated.
+    Layered { points: usize },
+}
+
+/// An elastoplastic shell material: isotropic J2 (von Mises) plasticity with linear isotropic hardening
+/// σy(p) = σy0 + H p and optional rate hardening.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Plasticity {
+    pub model: PlasticModel,
+    /// Initial yield stress σy0, Pa.
+    pub yield_stress: f64,
+    /// Linear isotropic hardening modulus H, Pa (0: perfect plasticity).
+    pub hardening: f64,
+    pub rate: Option<CowperSymonds>,
+}
+
 /// How the rotary inertia is set.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum RotaryInertia {
@@ -72,6 +106,8 @@ pub struct ShellParams {
     /// The residual is measured against the rotated interpolant of the initial normals, so curved shells
     /// start unstressed and rigid rotations cost nothing.
     pub hourglass: f64,
+    /// The plastic behaviour of the material (`None`: linear elastic).
+    pub plasticity: Option<Plasticity>,
 }
 
 impl ShellParams {
@@ -88,6 +124,7 @@ impl ShellParams {
             shear_stabilisation: 0.1,
             relaxation_masses: false,
             hourglass: 0.0,
+            plasticity: None,
         }
     }
     /// Transverse shear wave speed with the stabilised modulus.

@@ -35,7 +35,7 @@
 //! the stage's trial buffer.
 
 use crate::body::{ShellData, ShellError};
-use crate::constitutive::{LinearElastic, PointHistory, PointInput, Resultants, ShellLaw, Viscosity};
+use crate::constitutive::{PointHistory, PointInput, Resultants, ShellLaw, Viscosity};
 use crate::kinematics::{
     interpolate, largest_curvature, orthonormalise, rodrigues, strain_rates, strains, Entry, Kin, Reference,
 };
@@ -54,10 +54,13 @@ use std::sync::Arc;
 struct Flux {
     /// A_p × (P₁, P₂, q, R₁, R₂).
     f: [Vec3; 5],
-    /// membrane, shear, bending energy; dissipated power; through-thickness strain
+    /// membrane, shear, bending energy (elastic); viscous power; the law's plastic work since the committed
+    /// state (all × A_p); thickness stretch h/h₀; cumulated plastic strain
     energy: [f64; 3],
     power: f64,
-    e33: f64,
+    plastic_work: f64,
+    stretch: f64,
+    plastic_strain: f64,
     /// Largest principal curvature of the current surface here.
     curvature: f64,
 }
@@ -98,7 +101,11 @@ pub struct ShellStage {
     nodal: Nodal,
     residual: Vec<Vec3>,
     energy: [f64; 4],
+    /// Energy dissipated by the viscosity, and the plastic work committed so far.
     dissipated: f64,
+    plastic_work: f64,
+    /// Largest cumulated plastic strain over the stress points, at the last commit.
+    max_plastic_strain: f64,
     orthonormality: f64,
     /// Largest principal curvature of the initial surface over the stress points, 1/m.
     curvature: f64,
@@ -207,10 +214,10 @@ impl Nodal {
 
 impl ShellStage {
     /// Builds the stress points and their shape functions on the body's current (initial) configuration,
-    /// with the linear-elastic law of `params`' material.
+    /// with the law of `params`' material (linear elastic, or elastoplastic with `params.plasticity`).
     pub fn new(world: &World, body: BodyId, params: ShellParams) -> Result<Self, ShellError> {
-        let law = LinearElastic::new(&params, world.bodies[body].spacing);
-        Self::with_law(world, body, params, Arc::new(law))
+        let law = crate::plasticity::law(&params, world.bodies[body].spacing);
+        Self::with_law(world, body, params, law)
     }
 
     /// The same with another constitutive law (the body's material in `params` still sets the masses, the
@@ -258,6 +265,8 @@ impl ShellStage {
             residual: vec![Vec3::zeros(); nodal_count],
             energy: [0.0; 4],
             dissipated: 0.0,
+            plastic_work: 0.0,
+            max_plastic_strain: 0.0,
             orthonormality: 0.0,
             curvature,
             current_curvature: curvature,
@@ -349,18 +358,19 @@ impl ShellStage {
                 let w = area[p];
                 let mut power = 0.0;
                 if let (Some(visc), Some(rate)) = (viscosity, &rate) {
-                    let (rv, density) = visc.resultants(rate);
+                    let (rv, density) = visc.resultants(rate, !response.yielding);
                     power = w * density;
                     res.membrane += rv.membrane;
                     res.shear += rv.shear;
                     res.bending += rv.bending;
                 }
-                power += w * response.dissipation;
                 *out = Flux {
                     f: fluxes(&k, &r.lambda, &res, w),
                     energy: response.energy.map(|en| en * w),
                     power,
-                    e33: response.thickness_strain,
+                    plastic_work: w * response.plastic_work,
+                    stretch: response.thickness_stretch,
+                    plastic_strain: response.plastic_strain,
                     curvature: largest_curvature(&r.lambda, &k.a, &k.da),
                 };
             },
@@ -401,16 +411,21 @@ impl ShellStage {
         let (res, nas, na, cref) = (&self.residual, &self.nodal.adj_start, &self.nodal.adj, &self.nodal.reference);
         let (pa_area, rot, dir, inertia) = (&data.area, &data.rotation, &data.director, &data.inertia);
         let mass = &particles.mass;
-        let (acc, alpha_out, thick) =
-            (&mut particles.acceleration, &mut data.angular_acceleration, &mut data.thickness);
+        let (acc, alpha_out, thick, plastic) = (
+            &mut particles.acceleration,
+            &mut data.angular_acceleration,
+            &mut data.thickness,
+            &mut data.plastic_strain,
+        );
         acc.par_iter_mut()
             .zip(alpha_out.par_iter_mut())
             .zip(thick.par_iter_mut())
+            .zip(plastic.par_iter_mut())
             .enumerate()
             .with_min_len(256)
-            .map(|(i, ((a, al), th))| {
+            .map(|(i, (((a, al), th), pp))| {
                 let (mut f, mut g) = (Vec3::zeros(), Vec3::zeros());
-                let (mut ws, mut e33) = (0.0, 0.0);
+                let (mut ws, mut stretch, mut pstrain) = (0.0, 0.0, 0.0);
                 for &(p, e) in &adj[adj_start[i] as usize..adj_start[i + 1] as usize] {
                     let s = entries[e as usize].shape;
                     let fl = &flux[p as usize];
@@ -418,7 +433,8 @@ impl ShellStage {
                     g -= fl.f[2] * s.phi + fl.f[3] * s.dphi[0] + fl.f[4] * s.dphi[1];
                     let wt = s.phi.max(0.0) * area[p as usize];
                     ws += wt;
-                    e33 += wt * fl.e33;
+                    stretch += wt * fl.stretch;
+                    pstrain += wt * fl.plastic_strain;
                 }
                 // the self term acts on the rotated reference e_i = Q_i c_i, which turns with particle i
                 let mut torque_self = Vec3::zeros();
@@ -430,19 +446,33 @@ impl ShellStage {
                 }
                 *a += f / mass[i];
                 *al += (dir[i].cross(&g) + torque_self) / inertia[i];
-                *th = h0 * (1.0 + if ws > 0.0 { e33 / ws } else { 0.0 });
+                let (th_ratio, ps) = if ws > 0.0 { (stretch / ws, pstrain / ws) } else { (1.0, 0.0) };
+                *th = h0 * th_ratio;
+                *pp = ps;
                 f.norm_squared()
             })
             .collect()
     }
 
-    /// Makes the trial history of the last evaluation the committed one (a no-op for laws without history).
-    /// Called once per accepted step, from `after_kick`; never by the Newton solver's probes.
-    pub(crate) fn commit(&self, world: &mut World) {
+    /// Makes the trial history of the last evaluation the committed one and adds its plastic work to the
+    /// account (a no-op for laws without history). Called once per accepted step, from `after_kick`; never
+    /// by the Newton solver's probes.
+    pub(crate) fn commit(&mut self, world: &mut World) {
         if self.law.history().is_empty() {
             return;
         }
         shell_data(world, self.body).history.commit(&self.trial, self.stride);
+        let flux = &self.flux;
+        self.plastic_work += reduce::sum(flux.len(), |p| flux[p].plastic_work);
+        self.max_plastic_strain = flux.par_iter().map(|f| f.plastic_strain).reduce(|| 0.0, f64::max);
+    }
+    /// Plastic work committed so far, J.
+    pub fn plastic_work(&self) -> f64 {
+        self.plastic_work
+    }
+    /// Energy dissipated by the artificial viscosity so far, J.
+    pub fn viscous_dissipation(&self) -> f64 {
+        self.dissipated
     }
 
     /// Stops the run on a non-finite rotation, angular velocity or thickness of this body, naming the first
@@ -574,7 +604,8 @@ impl Stage for ShellStage {
         let d = world.bodies[self.body].get::<ShellData>().expect("shell data");
         let w = &d.angular_velocity;
         let kinetic = reduce::sum(w.len(), |i| 0.5 * d.inertia[i] * w[i].norm_squared());
-        EnergyShare { kinetic, internal: self.energy.iter().sum(), dissipated: self.dissipated, external_work: 0.0 }
+        let dissipated = self.dissipated + self.plastic_work;
+        EnergyShare { kinetic, internal: self.energy.iter().sum(), dissipated, external_work: 0.0 }
     }
     fn monitors(&self, _world: &World) -> Vec<(String, f64)> {
         let n = &self.name;
@@ -584,6 +615,8 @@ impl Stage for ShellStage {
             (format!("{n}:strain_bending"), self.energy[2]),
             (format!("{n}:strain_hourglass"), self.energy[3]),
             (format!("{n}:viscous_dissipation"), self.dissipated),
+            (format!("{n}:plastic_work"), self.plastic_work),
+            (format!("{n}:max_plastic_strain"), self.max_plastic_strain),
             (format!("{n}:rotation_orthonormality_error"), self.orthonormality),
         ]
     }
