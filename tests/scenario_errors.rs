@@ -351,3 +351,51 @@ fn keys_of_every_physics_are_known_in_the_shared_tables() {
     let (msg, _, _, _) = broken("kind = \"particles\"", "kind = \"rigid\"");
     assert!(msg.contains("available kinds: particles, fluid, wall, shell"), "{msg}");
 }
+
+#[test]
+fn plasticity_keys_are_checked_where_they_are_written() {
+    let plastic = |keys: &str| format!("young = 200e9\n[material.plasticity]\n{keys}");
+    let good = SHELL_GOOD.replacen("young = 200e9", &plastic("yield_stress = 4e8"), 1);
+    common::scene(&good);
+    for (keys, key, words) in [
+        ("yield_stress = 0.0", "material[0].plasticity.yield_stress", "positive"),
+        ("yield_stress = -4e8", "material[0].plasticity.yield_stress", "positive"),
+        ("yield_stress = 4e8\nhardening = -1e9", "material[0].plasticity.hardening", "≥ 0"),
+        (
+            "yield_stress = 4e8\ncowper_symonds_d = 0.0\ncowper_symonds_q = 5.0",
+            "material[0].plasticity.cowper_symonds_d",
+            "positive",
+        ),
+        (
+            "yield_stress = 4e8\ncowper_symonds_d = 40.0\ncowper_symonds_q = -5.0",
+            "material[0].plasticity.cowper_symonds_q",
+            "positive",
+        ),
+        ("yield_stress = 4e8\ncowper_symonds_d = 40.0", "material[0].plasticity.cowper_symonds_d", "needs both"),
+        ("yield_stress = 4e8\nmodel = \"layered\"\npoints = 1", "material[0].plasticity.points", "2 … 15"),
+        ("yield_stress = 4e8\npoints = 5", "material[0].plasticity.points", "layered"),
+        ("yield_stress = 4e8\nmodel = \"shells\"", "material[0].plasticity.model", "ilyushin"),
+        ("yield_stress = 4e8\nilyushin_alpha = 0.5", "material[0].plasticity.ilyushin_alpha", "[0.6666"),
+        ("hardening = 1e9", "material[0].plasticity", "yield_stress"),
+    ] {
+        let text = SHELL_GOOD.replacen("young = 200e9", &plastic(keys), 1);
+        let err = fissure::scenario::load_str(&text, Path::new("bad.toml")).err().unwrap_or_else(|| panic!("{keys}"));
+        let loc = err.locations()[0].clone().expect("located");
+        let msg = err.to_string();
+        assert_eq!(loc.key, key, "{keys}: {msg}");
+        assert!(msg.contains(words), "{keys}: {msg}");
+    }
+    // Newton's load levels commit no history: refused for a plastic shell
+    let newton = good.replacen("thickness = 0.01", "thickness = 0.01\nrelaxation = \"newton\"", 1);
+    let err = fissure::scenario::load_str(&newton, Path::new("bad.toml")).err().expect("newton on a plastic shell");
+    assert_eq!(err.locations()[0].clone().unwrap().key, "body[0].shell.relaxation", "{err}");
+    assert!(err.to_string().contains("elastic only"), "{err}");
+}
+
+#[test]
+fn plasticity_on_a_fluid_material_is_refused() {
+    let text = GOOD.replacen("density = 1000.0", "density = 1000.0\n[material.plasticity]\nyield_stress = 1e6", 1);
+    let (msg, _, _, key) = first_error(&text, "plasticity on a fluid");
+    assert_eq!(key, "material[0].plasticity", "{msg}");
+    assert!(msg.contains("applies to shells only"), "{msg}");
+}

@@ -5,6 +5,7 @@
 mod loads;
 mod mesh;
 mod params;
+mod plasticity;
 mod supports;
 
 use super::{lattice, BodyCx, BodyInput, LoadStage, Physics, Slot, StageCx};
@@ -30,6 +31,8 @@ crate::key_group! {
         pub poisson: Option<Spanned<f64>>,
         /// Transverse shear correction factor k, in (0, 1].
         pub shear_factor: Option<Spanned<f64>>,
+        /// Shell only: elastoplastic behaviour (absent: linear elastic).
+        pub plasticity: Option<Spanned<plasticity::PlasticitySpec>>,
     }
 }
 
@@ -178,9 +181,21 @@ impl<'s> Physics<'s> for Shell {
         BodyKind::Shell
     }
 
-    fn refuse_on(&self, c: &mut Checker, body: &BodySpec, _: Option<&MaterialSpec>) {
+    fn refuse_on(&self, c: &mut Checker, body: &BodySpec, material: Option<&MaterialSpec>) {
         if let Some(s) = &body.shell.shell {
             c.err("a `[body.shell]` table belongs to shell bodies only", span(s));
+        }
+        if let Some(p) = material.and_then(|m| m.shell.plasticity.as_ref()) {
+            c.err_help(
+                format!(
+                    "the `plasticity` of material `{}` applies to shells only, and body `{}` is a {}",
+                    material.map(|m| m.name.get_ref().as_str()).unwrap_or_default(),
+                    body.name.get_ref(),
+                    body.kind.get_ref()
+                ),
+                span(p),
+                "give the shell its own material",
+            );
         }
     }
 

@@ -45,7 +45,16 @@ pub(super) fn params(
     let stab = c.number(&ss.shear_stabilisation, d.shear_stabilisation, 0.0, 10.0, "shear_stabilisation");
     let hourglass = c.number(&ss.hourglass, d.hourglass, 0.0, 10.0, "hourglass");
     let inertia = rotary_inertia(c, ss);
+    let plasticity = m.shell.plasticity.as_ref().map(|p| super::plasticity::plasticity(c, p));
     let relaxation = relaxation(c, ss, &d)?;
+    if let (Some(p), Some(Static::Newton { .. })) = (&m.shell.plasticity, &relaxation) {
+        c.err_help(
+            format!("`relaxation = \"newton\"` is elastic only, and material `{}` is plastic", m.name.get_ref()),
+            ss.relaxation.as_ref().and_then(span).or(span(p)),
+            "Newton's load steps commit no plastic history: run the plastic shell dynamically (relaxation = \"none\")",
+        );
+        return None;
+    }
     let dynamic = matches!(relaxation, Some(Static::Relax(_)));
     let masses = match &ss.relaxation_masses {
         None => dynamic,
@@ -68,6 +77,10 @@ pub(super) fn params(
     p.rotary_inertia = inertia?;
     p.relaxation_masses = masses;
     p.hourglass = hourglass?;
+    p.plasticity = match plasticity {
+        None => None,
+        Some(p) => Some(p?),
+    };
     Some((p, relaxation))
 }
 
