@@ -361,9 +361,114 @@ def pullout(quick):
     return ("Pull-out cylinder (load-displacement curve in pullout_cylinder.csv)", table([info], ["pmax_reached"]),
             "shell_pullout_cylinder.png")
 
+def plate_run(scenario, model, k, extra=()):
+    """One plastic plate run at spacing a/k with `model`; returns (label, h5, info, t, w_c)."""
+    label = f"{model}_a{k}"
+    regex = [(r"^spacing = .*$", f"spacing = {1.0 / k}"), (r'^model = ".*"$', f'model = "{model}"'),
+             (r"^index = .*$", f"index = {(k // 2) * (k + 1) + k // 2}")] + list(extra)
+    h5, info = run(scenario.split(".")[0], scenario, label, regex=regex)
+    with h5py.File(h5) as f:
+        c = f["series"]["centre"][:]
+        mon = f["series"]["monitors"]
+        cols = columns(mon)
+        m = mon[-1]
+        get = lambda name: float(m[[j for j, cn in enumerate(cols) if cn.endswith(name)][0]])
+        e = f["series"]["energy"]
+        ecols = columns(e)
+        ext = float(e[-1][ecols.index("external_work")])
+        bal = float(e[-1][ecols.index("balance_error")])
+    info.update(plastic_work=get(":plastic_work"), viscous=get(":viscous_dissipation"), pmax=get(":max_plastic_strain"),
+                balance=bal / ext if ext else float("nan"))
+    return label, h5, info, c[:, 0], -c[:, 1]
+
+
+def plastic_maps(h5, path, times):
+    """Cumulated plastic strain on the initial plate at the frames nearest `times` (s), as one PNG."""
+    with h5py.File(h5) as f:
+        keys = sorted(f["frames"].keys())
+        tf = np.array([float(f["frames"][k].attrs["time"]) for k in keys])
+        fig, axs = plt.subplots(1, len(times), figsize=(3.2 * len(times), 3.2), constrained_layout=True)
+        vmax = max(float(f["frames"][k]["plate"]["plastic_strain"][:].max()) for k in keys) or 1.0
+        for ax, t in zip(axs, times):
+            g = f["frames"][keys[int(np.argmin(abs(tf - t)))]]["plate"]
+            x0 = g["position"][:] - g["displacement"][:]
+            sc = ax.scatter(x0[:, 0], x0[:, 1], c=g["plastic_strain"][:], s=6, cmap="inferno", vmin=0, vmax=vmax)
+            ax.set_title(f"t = {1e3 * t:.1f} ms"); ax.set_aspect("equal"); ax.set_xticks([]); ax.set_yticks([])
+        fig.colorbar(sc, ax=axs, shrink=0.8, label="cumulated plastic strain")
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+
+
+def plastic_plate(quick, scenario="shell_plate_16MPa.toml", csv_name="clamped_plate_16MPa.csv", end=3e-3):
+    """Clamped plate under a follower pressure step, both plasticity models at several spacings: w_c(t) in a
+    CSV (one column per run), plastic-strain maps of the finest run, error against the finest run of each model
+    at the end time, energy balance and cost."""
+    ks = [10, 20] if quick else [20, 40, 60]
+    runs, rows = [], []
+    for model in ("ilyushin", "layered"):
+        for k in ks:
+            label, h5, info, t, w = plate_run(scenario, model, k)
+            runs.append((label, h5, t, w))
+            rows.append(info)
+    t_out = np.round(np.linspace(0.0, end, int(round(end / 5e-5)) + 1), 8)
+    with open(DOC / csv_name, "w", newline="") as fh:
+        fh.write(f"# fissure {scenario}: centre displacement w_c (m, along the pressure) against time; one column per"
+                 " run (model, a/k); sampled from the series, every 0.05 ms\n")
+        wr = csv.writer(fh)
+        wr.writerow(["t_ms"] + [f"w_c_{lab}" for lab, *_ in runs])
+        for tt in t_out:
+            wr.writerow([f"{1e3 * tt:.3f}"] + [f"{np.interp(tt, t, w):.6e}" for _, _, t, w in runs])
+    finest = {m: [r for r in runs if r[0].startswith(m)][-1] for m in ("ilyushin", "layered")}
+    for info, (label, _, t, w) in zip(rows, runs):
+        ref = finest[label.split("_")[0]]
+        info.update(label=label, w_end=f"{w[-1]:.4f}", vs_finest=pct(w[-1], ref[3][-1]),
+                    vs_layered=pct(w[-1], finest["layered"][3][-1]),
+                    wp=f"{info['plastic_work']:.3e}", wv=f"{info['viscous']:.3e}", p_max=f"{info['pmax']:.3f}",
+                    bal=f"{100 * info['balance']:+.2f} %")
+    stem = csv_name.replace(".csv", "")
+    times = [5e-4, 1e-3, 2e-3, 3e-3] if end <= 3e-3 else [1e-3, 2.5e-3, 5e-3, 1e-2]
+    for m in ("ilyushin", "layered"):
+        plastic_maps(finest[m][1], DOC / f"{stem}_{m}_plastic_strain.png", times)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for lab, _, t, w in runs:
+        ax.plot(1e3 * t, w, label=lab)
+    if end <= 3e-3:
+        tt = np.linspace(0, end, 100)
+        ax.plot(1e3 * tt, 16e6 * tt ** 2 / (2 * 7800 * 0.01), "k:", label="free flight p t²/(2ρh)")
+        ax.set_ylim(0, None)
+    ax.set_xlabel("t [ms]"); ax.set_ylabel("w_c [m]"); ax.legend(fontsize=7)
+    fig.tight_layout(); fig.savefig(DOC / f"{stem}.png", dpi=120); plt.close(fig)
+    return (f"Clamped plate, {scenario} (w_c(t) in {csv_name})",
+            table(rows, ["w_end", "vs_finest", "vs_layered", "p_max", "wp", "wv", "bal"]), f"{stem}.png")
+
+
+def plastic_plate_1mpa(quick):
+    return plastic_plate(quick, "shell_plate_1MPa.toml", "clamped_plate_1MPa.csv", 1e-2)
+
+
+def plastic_viscosity(quick):
+    """The 16 MPa plate's centre at 3 ms with the shell viscosity α halved and doubled (default 0.1): the
+    viscosity must not fake strength (issue #15: < 1 % change)."""
+    k, rows = (10 if quick else 40), []
+    for model in ("ilyushin", "layered"):
+        ws = {}
+        for alpha in (0.05, 0.1, 0.2):
+            label, _, info, _, w = plate_run("shell_plate_16MPa.toml", model, k,
+                                            [(r"^thickness = 0.01$", f"thickness = 0.01\nalpha = {alpha}")])
+            ws[alpha] = w[-1]
+            info.update(label=f"{model} a/{k} α = {alpha}", w_end=f"{w[-1]:.5f}", wv=f"{info['viscous']:.3e}",
+                        wp=f"{info['plastic_work']:.3e}")
+            rows.append(info)
+        for r, alpha in zip(rows[-3:], (0.05, 0.1, 0.2)):
+            r["vs_default"] = pct(ws[alpha], ws[0.1])
+    return ("16 MPa plate: sensitivity to the shell viscosity α", table(rows, ["w_end", "vs_default", "wv", "wp"]),
+            None)
+
 
 CASES = dict(cantilever=cantilever, sze=sze, rollup=rollup, twisted=twisted, plate=plate, vibration=vibration,
-             hourglass=hourglass, pullout=pullout)
+             hourglass=hourglass, pullout=pullout,
+             plastic_plate=plastic_plate, plastic_plate_1mpa=plastic_plate_1mpa,
+             plastic_viscosity=plastic_viscosity)
 
 
 def main():
