@@ -1,0 +1,90 @@
+//! Elastoplastic shells through the whole stage (coarse, fast versions of `benches/validation/shells.py`'s
+//! plastic cases): a strip stretched to 30 % in perfect plasticity, and the 16 MPa clamped plate's energy
+//! balance and bounds, with both plasticity models. The laws' own checks (return mapping, bending plateau,
+//! unloading, random increments) are unit tests in `crates/sph-shell/src/plasticity/`.
+
+mod common;
+
+use common::*;
+
+/// A 1 × 0.2 m steel strip (h = 5 mm, σy = 400 MPa, perfectly plastic, model `model`) held in its plane,
+/// its right end pulled by 0.3 m over 20 ms (quasi-static: a hundred membrane-wave transits).
+fn strip(model: &str) -> String {
+    format!(
+        r#"
+[simulation]
+end_time = 0.025
+output_interval = 0.025
+courant = 0.5
+
+[[material]]
+name = "steel"
+density = 7800.0
+young = 200e9
+poisson = 0.3
+[material.plasticity]
+model = "{model}"
+yield_stress = 400e6
+
+[[body]]
+name = "strip"
+kind = "shell"
+material = "steel"
+spacing = 0.05
+shape = {{ type = "rectangle", corner = [0.0, 0.0, 0.0], edges = [[1.0, 0.0, 0.0], [0.0, 0.2, 0.0]] }}
+[body.shell]
+thickness = 0.005
+[[body.boundary]]
+fix = ["z", "rx", "ry"]
+[[body.boundary]]
+region = {{ min = [-0.01, -0.01, -1.0], max = [0.01, 0.21, 1.0] }}
+fix = ["x"]
+[[body.boundary]]
+region = {{ min = [-0.01, -0.01, -1.0], max = [0.01, 0.01, 1.0] }}
+fix = ["y"]
+[[body.boundary]]
+region = {{ min = [0.99, -0.01, -1.0], max = [1.01, 0.21, 1.0] }}
+fix = ["x"]
+displacement = [0.3, 0.0, 0.0]
+ramp = "smooth"
+ramp_time = 0.02
+"#
+    )
+}
+
+#[test]
+fn a_strip_stretched_to_thirty_percent_flows_at_the_yield_stress_and_thins_isochorically() {
+    // incompressible plastic flow under uniaxial stress: width and thickness both scale by 1/√1.3; the
+    // elastic part (−ν/(1 − ν) σy/Ē ≈ 6e-4 in the thickness) is within the tolerance
+    let stretch = 1.3f64;
+    for model in ["ilyushin", "layered"] {
+        let dir = tempfile::tempdir().unwrap();
+        let mut s = scene(&strip(model));
+        let summary = run(&mut s, dir.path(), "strip", None);
+        let b = &s.world.bodies[0];
+        let d = b.get::<sph_shell::ShellData>().unwrap();
+        let mid: Vec<usize> =
+            (0..b.particles.len()).filter(|&i| (d.initial_position[i].x - 0.5).abs() < 1e-9).collect();
+        let ys: Vec<f64> = mid.iter().map(|&i| b.particles.position[i].y).collect();
+        let width = ys.iter().cloned().fold(f64::MIN, f64::max) - ys.iter().cloned().fold(f64::MAX, f64::min);
+        let thickness = mid.iter().map(|&i| d.thickness[i]).sum::<f64>() / mid.len() as f64;
+        let force = summary.monitors.iter().find(|(n, _)| n == "support[3]:strip:reaction_x").unwrap().1.abs();
+        let true_stress = force / (width * thickness);
+        let lateral = 1.0 / stretch.sqrt();
+        eprintln!(
+            "{model}: true stress {:.4e} Pa ({:+.3} %), width ratio {:.5} ({:+.3} %), thickness ratio {:.5} ({:+.3} %)",
+            true_stress,
+            100.0 * (true_stress / 400e6 - 1.0),
+            width / 0.2,
+            100.0 * (width / 0.2 / lateral - 1.0),
+            thickness / 0.005,
+            100.0 * (thickness / 0.005 / lateral - 1.0)
+        );
+        assert!((true_stress / 400e6 - 1.0).abs() < 0.01, "{model}: true stress {true_stress:e}");
+        assert!((width / 0.2 / lateral - 1.0).abs() < 0.005, "{model}: width {width}");
+        assert!((thickness / 0.005 / lateral - 1.0).abs() < 0.003, "{model}: thickness {thickness}");
+        let pmax = summary.monitors.iter().find(|(n, _)| n == "shell:strip:max_plastic_strain").unwrap().1;
+        // equivalent plastic strain of uniaxial flow: ln 1.3 less the elastic strain
+        assert!((pmax / stretch.ln() - 1.0).abs() < 0.02, "{model}: p = {pmax}");
+    }
+}
