@@ -403,7 +403,7 @@ def plastic_plate(quick, scenario="shell_plate_16MPa.toml", csv_name="clamped_pl
     """Clamped plate under a follower pressure step, both plasticity models at several spacings: w_c(t) in a
     CSV (one column per run), plastic-strain maps of the finest run, error against the finest run of each model
     at the end time, energy balance and cost."""
-    ks = [10, 20] if quick else [20, 40, 60]
+    ks = [10, 20] if quick else [20, 40, 80]
     runs, rows = [], []
     for model in ("ilyushin", "layered"):
         for k in ks:
