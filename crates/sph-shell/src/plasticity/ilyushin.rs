@@ -1,22 +1,231 @@
-//! Placeholder: implemented in the plasticity work (issue #15).
+//! Ilyushin's resultant yield function (the paper's eq. 22, with |·| on the coupling term and no shear
+//! term) and its backward-Euler closest-point return in the elastic-energy metric, on the logarithmic
+//! membrane strain and the (linear) bending strain of the section (`docs/theory/shell.md`, "Plasticity").
+//!
+//! With n = N/(σy0 h₀) (N the Kirchhoff membrane resultant h₀τ) and m = 6αM/(σy0 h₀²),
+//! f = nᵀPn + mᵀPm + |nᵀPm|/√3 − (σy/σy0)², P the plane-stress von Mises matrix. α = 2/3 puts the
+//! plateau of pure bending at the fully plastic moment σy h₀²/4, α = 1 at the elastic-limit moment σy h₀²/6.
 
-use crate::constitutive::{HistoryRef, LinearElastic, PointInput, Response, ShellLaw};
+use super::common::{
+    equivalent_rate, from_modes, rate_factor, solve_multiplier, to_modes, Elastic, LogStrain, YieldStress, MISES,
+};
+use crate::constitutive::{HistoryRef, LinearElastic, PointInput, Response, Resultants, ShellLaw};
 use crate::material::Plasticity;
+use nalgebra::{Matrix2, Vector2, Vector3};
+
+/// History columns: plastic log membrane strain, plastic curvature (11, 22, 12 tensor components) and p.
+const NAMES: [&str; 7] = ["ep11", "ep22", "ep12", "kp11", "kp22", "kp12", "p"];
+
+/// A symmetric tensor from (11, 22, 12).
+pub(crate) fn sym(v: &[f64]) -> Matrix2<f64> {
+    Matrix2::new(v[0], v[2], v[2], v[1])
+}
+
+/// Writes (11, 22, 12) of a symmetric tensor.
+pub(crate) fn put(m: &Matrix2<f64>, out: &mut [f64]) {
+    out[0] = m[(0, 0)];
+    out[1] = m[(1, 1)];
+    out[2] = 0.5 * (m[(0, 1)] + m[(1, 0)]);
+}
+
+/// The section's dimensionless resultants on the three von Mises modes: (n_i, m_i) per mode.
+type Section = [Vector2<f64>; 3];
 
 #[derive(Clone, Debug)]
 pub struct Ilyushin {
-    elastic: LinearElastic,
+    elastic: Elastic,
+    plasticity: Plasticity,
+    alpha: f64,
+}
+
+/// Kirchhoff resultants and plastic state after a return.
+struct Returned {
+    membrane: Matrix2<f64>,
+    bending: Matrix2<f64>,
+    /// Multiplier μ = 2Δλ Ē/h₀ and the yield stress at the end of the step.
+    mu: f64,
+    yield_stress: f64,
 }
 
 impl Ilyushin {
-    pub fn new(elastic: LinearElastic, _plasticity: &Plasticity, _alpha: f64) -> Self {
-        Self { elastic }
+    pub fn new(elastic: LinearElastic, plasticity: &Plasticity, alpha: f64) -> Self {
+        assert!(alpha > 0.0, "Ilyushin's α must be positive");
+        Self { elastic: Elastic::new(elastic), plasticity: *plasticity, alpha }
+    }
+    /// Resultant scales: N = σy0 h₀ n, M = σy0 h₀²/(6α) m.
+    fn scales(&self) -> (f64, f64) {
+        let (s, h) = (self.plasticity.yield_stress, self.elastic.thickness);
+        (s * h, s * h * h / (6.0 * self.alpha))
+    }
+    /// Q_tm = nᵀPm.
+    fn coupling(y: &Section) -> f64 {
+        (0..3).map(|i| MISES[i] * y[i][0] * y[i][1]).sum()
+    }
+    /// The quadratic form yᵀA_c y = Q_t + Q_m + 2c Q_tm, A_c = [[P, cP], [cP, P]].
+    fn form(y: &Section, c: f64) -> f64 {
+        (0..3).map(|i| MISES[i] * (y[i][0] * y[i][0] + y[i][1] * y[i][1] + 2.0 * c * y[i][0] * y[i][1])).sum()
+    }
+    /// The full yield form Q_t + Q_m + |Q_tm|/√3.
+    fn full_form(y: &Section) -> f64 {
+        Self::form(y, 0.0) + Self::coupling(y).abs() / 3f64.sqrt()
+    }
+    /// Backward-Euler projection onto one smooth surface yᵀA_c y = (σy/σy0)², c = σ/(2√3), σ ∈ [−1, 1]
+    /// (σ = ±1: the two smooth branches; |σ| < 1: the corner's flow mix): y = (I + μ K A_c)⁻¹ y_tr,
+    /// K = diag(1, 3α²) ⊗ C/Ē, which decouples into one 2 × 2 system per von Mises mode.
+    fn project(&self, trial: &Section, sigma: f64, ys: &YieldStress) -> (f64, Section) {
+        let c = sigma / (2.0 * 3f64.sqrt());
+        let lam = 3.0 * self.alpha * self.alpha;
+        let k: Vec<f64> = (0..3).map(|i| MISES[i] * self.elastic.modes()[i]).collect();
+        let solve = |mu: f64| {
+            let mut out = [Vector2::zeros(); 3];
+            let (mut phi, mut dphi) = (0.0, 0.0);
+            for i in 0..3 {
+                // K A_c on mode i: k_i Λ B, B = [[1, c], [c, 1]]
+                let kab = Matrix2::new(1.0, c, lam * c, lam) * k[i];
+                let inv = (Matrix2::identity() + kab * mu).try_inverse().expect("I + μKA is regular for μ ≥ 0");
+                let y = inv * trial[i];
+                let dy = -(inv * (kab * y));
+                let by = Vector2::new(y[0] + c * y[1], c * y[0] + y[1]);
+                phi += MISES[i] * y.dot(&by);
+                dphi += 2.0 * MISES[i] * by.dot(&dy);
+                out[i] = y;
+            }
+            (phi, dphi, out)
+        };
+        let root = |mu: f64| {
+            let (phi, dphi, _) = solve(mu);
+            let s = f64::max(phi, 0.0).sqrt();
+            (s, 0.5 * dphi / s.max(1e-300))
+        };
+        let s0 = Self::form(trial, c).sqrt() * self.plasticity.yield_stress;
+        let kmin = k.iter().fold(f64::INFINITY, |a, &b| a.min(b)) * lam.min(1.0) * (1.0 - c.abs());
+        let guess = ((s0 / ys.a - 1.0) / kmin).max(1e-12);
+        let scale = 1.0 / self.plasticity.yield_stress;
+        let scaled = YieldStress { a: ys.a * scale, b: ys.b };
+        let mu = solve_multiplier(root, &scaled, guess);
+        (mu, solve(mu).2)
+    }
+    /// The closest-point return from an outside trial: the smooth branch of the trial's sign of Q_tm,
+    /// else the other one, each accepted when its result keeps that sign (then it is the projection onto
+    /// f ≤ 0, the intersection of both branches' domains); else the corner Q_tm = 0, where the flow is a
+    /// non-negative mix σ ∈ (−1, 1) of both branches, found by the Illinois method on Q_tm(σ) = 0.
+    fn return_map(&self, trial: &Section, ys: &YieldStress) -> (f64, Section) {
+        let r2 = (ys.a / self.plasticity.yield_stress).powi(2);
+        let s0 = if Self::coupling(trial) >= 0.0 { 1.0 } else { -1.0 };
+        for sigma in [s0, -s0] {
+            let (mu, y) = self.project(trial, sigma, ys);
+            if sigma * Self::coupling(&y) >= -1e-13 * r2 {
+                return (mu, y);
+            }
+        }
+        // Q_tm(σ = 1) < 0 < Q_tm(σ = −1): Illinois regula falsi, first point σ = 0 (pure membrane or pure
+        // bending trials land there at once)
+        let (mut lo, mut hi, mut qlo, mut qhi) = (-1.0, 1.0, f64::NAN, f64::NAN);
+        let mut sigma = 0.0;
+        let mut best = self.project(trial, sigma, ys);
+        for it in 0..100 {
+            let q = Self::coupling(&best.1);
+            if q.abs() <= 1e-13 * r2 || hi - lo < 1e-15 {
+                break;
+            }
+            if q > 0.0 {
+                lo = sigma;
+                if it > 0 && qlo > 0.0 {
+                    qhi *= 0.5;
+                }
+                qlo = q;
+            } else {
+                hi = sigma;
+                if it > 0 && qhi < 0.0 {
+                    qlo *= 0.5;
+                }
+                qhi = q;
+            }
+            sigma =
+                if qlo.is_finite() && qhi.is_finite() { (lo * qhi - hi * qlo) / (qhi - qlo) } else { 0.5 * (lo + hi) };
+            best = self.project(trial, sigma, ys);
+        }
+        best
+    }
+    /// Trial Kirchhoff resultants, yield stress and the elastic / returned state at one point.
+    fn state(&self, input: &PointInput<'_>, committed: &[f64]) -> (LogStrain, Returned, bool) {
+        let el = &self.elastic;
+        let h0 = el.thickness;
+        let log = LogStrain::new(&input.strain.membrane);
+        let big_e = log.strain();
+        let n_tr = el.plane(&(big_e - sym(&committed[0..3]))) * h0;
+        let m_tr = el.plane(&(input.strain.bending - sym(&committed[3..6]))) * (h0 * h0 * h0 / 12.0);
+        let rate = input
+            .rate
+            .map_or(0.0, |r| equivalent_rate(&log.rate(&r.membrane)) + 0.5 * h0 * equivalent_rate(&r.bending));
+        let ys =
+            YieldStress::new(&self.plasticity, el.plane_modulus, committed[6], rate_factor(&self.plasticity, rate));
+        let (ns, ms) = self.scales();
+        let (yn, ym) = (to_modes(&n_tr) / ns, to_modes(&m_tr) / ms);
+        let trial: Section = [0, 1, 2].map(|i| Vector2::new(yn[i], ym[i]));
+        let f_trial = Self::full_form(&trial).sqrt() * self.plasticity.yield_stress / ys.a - 1.0;
+        if f_trial <= 1e-12 {
+            let r = Returned { membrane: n_tr, bending: m_tr, mu: 0.0, yield_stress: ys.a };
+            return (log, r, false);
+        }
+        let (mu, y) = self.return_map(&trial, &ys);
+        let back = |j: usize, s: f64| from_modes(&Vector3::new(y[0][j], y[1][j], y[2][j])) * s;
+        let r = Returned { membrane: back(0, ns), bending: back(1, ms), mu, yield_stress: ys.at(mu).0 };
+        (log, r, true)
+    }
+    /// The yield function f = (Q_t + Q_m + |Q_tm|/√3)/(σy/σy0)² − 1 at the state a trial history describes
+    /// (for the tests: ≤ tolerance after every return, ≈ 0 where the point flows).
+    #[cfg(test)]
+    pub(crate) fn yield_value(&self, input: &PointInput<'_>, trial: &[f64]) -> f64 {
+        let el = &self.elastic;
+        let h0 = el.thickness;
+        let log = LogStrain::new(&input.strain.membrane);
+        let n = el.plane(&(log.strain() - sym(&trial[0..3]))) * h0;
+        let m = el.plane(&(input.strain.bending - sym(&trial[3..6]))) * (h0 * h0 * h0 / 12.0);
+        let rate = input
+            .rate
+            .map_or(0.0, |r| equivalent_rate(&log.rate(&r.membrane)) + 0.5 * h0 * equivalent_rate(&r.bending));
+        let ys = YieldStress::new(&self.plasticity, el.plane_modulus, trial[6], rate_factor(&self.plasticity, rate));
+        let (ns, ms) = self.scales();
+        let (yn, ym) = (to_modes(&n) / ns, to_modes(&m) / ms);
+        let y: Section = [0, 1, 2].map(|i| Vector2::new(yn[i], ym[i]));
+        Self::full_form(&y) / (ys.a / self.plasticity.yield_stress).powi(2) - 1.0
     }
 }
 
 impl ShellLaw for Ilyushin {
+    fn history(&self) -> &[&'static str] {
+        &NAMES
+    }
+    fn needs_rates(&self) -> bool {
+        self.plasticity.rate.is_some()
+    }
     fn evaluate(&self, input: &PointInput<'_>, committed: HistoryRef<'_>, trial: &mut [f64]) -> Response {
-        let _ = (input, committed, trial, &self.elastic);
-        unimplemented!("plasticity is not implemented yet")
+        let el = &self.elastic;
+        let h0 = el.thickness;
+        let old: [f64; 7] = std::array::from_fn(|k| committed.get(k));
+        let (log, r, yielding) = self.state(input, &old);
+        let (strain, gamma) = (input.strain, &input.strain.shear);
+        // elastic strains from the resultants, plastic ones as the rest
+        let ee = el.compliance(&r.membrane) / h0;
+        let ke = el.compliance(&r.bending) * (12.0 / (h0 * h0 * h0));
+        put(&(log.strain() - ee), &mut trial[0..3]);
+        put(&(strain.bending - ke), &mut trial[3..6]);
+        // backward Euler: ΔW_p = Σ_{n+1}·Δε_p = 2Δλ Φ = μ h₀ σy²/Ē, Δp = ΔW_p/(σy h₀)
+        let work = r.mu * h0 * r.yield_stress * r.yield_stress / el.plane_modulus;
+        trial[6] = old[6] + r.mu * r.yield_stress / el.plane_modulus;
+        let shear = gamma * el.shear;
+        Response {
+            resultants: Resultants { membrane: log.green_lagrange_stress(&r.membrane), shear, bending: r.bending },
+            energy: [
+                0.5 * r.membrane.component_mul(&ee).sum(),
+                0.5 * shear.dot(gamma),
+                0.5 * r.bending.component_mul(&ke).sum(),
+            ],
+            plastic_work: work,
+            thickness_stretch: (el.thickness_strain(&ee) - sym(&trial[0..3]).trace()).exp(),
+            plastic_strain: trial[6],
+            yielding,
+        }
     }
 }

@@ -4,8 +4,11 @@
 //! strain with isochoric plastic flow, linear isotropic hardening and optional Cowper–Symonds rate
 //! hardening, and keep their state in the stress points' history ([`crate::constitutive::PointHistory`]).
 
+mod common;
 mod ilyushin;
 mod layered;
+#[cfg(test)]
+mod tests;
 
 pub use ilyushin::Ilyushin;
 pub use layered::Layered;
