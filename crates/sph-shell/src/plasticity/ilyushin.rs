@@ -209,8 +209,13 @@ impl ShellLaw for Ilyushin {
         // elastic strains from the resultants, plastic ones as the rest
         let ee = el.compliance(&r.membrane) / h0;
         let ke = el.compliance(&r.bending) * (12.0 / (h0 * h0 * h0));
-        put(&(log.strain() - ee), &mut trial[0..3]);
-        put(&(strain.bending - ke), &mut trial[3..6]);
+        if yielding {
+            put(&(log.strain() - ee), &mut trial[0..3]);
+            put(&(strain.bending - ke), &mut trial[3..6]);
+        } else {
+            // elastic: the plastic state is the committed one, bit for bit (no round-off drift)
+            trial[..6].copy_from_slice(&old[..6]);
+        }
         // backward Euler: ΔW_p = Σ_{n+1}·Δε_p = 2Δλ Φ = μ h₀ σy²/Ē, Δp = ΔW_p/(σy h₀)
         let work = r.mu * h0 * r.yield_stress * r.yield_stress / el.plane_modulus;
         trial[6] = old[6] + r.mu * r.yield_stress / el.plane_modulus;
