@@ -449,3 +449,27 @@ fn stored_energy_plus_plastic_work_is_the_work_of_the_resultants() {
         assert!(plastic > 0.5 * stored && err.abs() < 1e-2, "balance error {err:e}");
     }
 }
+
+#[test]
+fn ilyushin_is_symmetric_under_reversed_bending() {
+    // with |Q_tm| the section's response to (ε, −κ) mirrors that to (ε, κ); without it, it would not
+    let (mut a, mut b) = (
+        Point::new(Law::ilyushin(2.0 / 3.0, plasticity(0.0, None))),
+        Point::new(Law::ilyushin(2.0 / 3.0, plasticity(0.0, None))),
+    );
+    for step in 1..=40 {
+        let t = 3.0 * step as f64 / 40.0;
+        let (ra, rb) = (
+            a.eval(&strains([t * EY, 0.3 * t * EY, 0.0], [t * KY, -0.5 * t * KY, 0.2 * t * KY]), None),
+            b.eval(&strains([t * EY, 0.3 * t * EY, 0.0], [-t * KY, 0.5 * t * KY, -0.2 * t * KY]), None),
+        );
+        a.commit();
+        b.commit();
+        assert!((ra.resultants.membrane - rb.resultants.membrane).norm() <= 1e-9 * SY * H0);
+        assert!((ra.resultants.bending + rb.resultants.bending).norm() <= 1e-9 * SY * H0 * H0);
+        assert_eq!(ra.yielding, rb.yielding);
+        if step == 40 {
+            assert!(ra.yielding, "the path must flow");
+        }
+    }
+}
