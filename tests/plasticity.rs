@@ -7,9 +7,22 @@ mod common;
 
 use common::*;
 
-/// A 1 × 0.2 m steel strip (h = 5 mm, σy = 400 MPa, perfectly plastic, model `model`) held in its plane,
-/// its right end pulled by 0.3 m over 20 ms (quasi-static: a hundred membrane-wave transits).
+/// A 1 × 0.2 m steel strip (h = 5 mm, σy = 400 MPa, perfectly plastic, model `model`) held in its plane and
+/// stretched homogeneously by 30 % over 20 ms: every column of particles is driven to u_x = 0.3 x₀, the width
+/// is free. (Pulled by its ends alone, a perfectly plastic strip necks at once — Considère: dσ/dε = 0 < σ —
+/// and the neck, not the law, sets the answer; run that way it localises to p ≈ 1.9 in one row.)
 fn strip(model: &str) -> String {
+    let mut columns = String::new();
+    for k in 0..=20 {
+        let x = 0.05 * k as f64;
+        columns += &format!(
+            "[[body.boundary]]\nregion = {{ min = [{}, -0.01, -1.0], max = [{}, 0.21, 1.0] }}\nfix = [\"x\"]\n\
+             displacement = [{}, 0.0, 0.0]\nramp = \"smooth\"\nramp_time = 0.02\n",
+            x - 0.01,
+            x + 0.01,
+            0.3 * x
+        );
+    }
     format!(
         r#"
 [simulation]
@@ -37,18 +50,9 @@ thickness = 0.005
 [[body.boundary]]
 fix = ["z", "rx", "ry"]
 [[body.boundary]]
-region = {{ min = [-0.01, -0.01, -1.0], max = [0.01, 0.21, 1.0] }}
-fix = ["x"]
-[[body.boundary]]
 region = {{ min = [-0.01, -0.01, -1.0], max = [0.01, 0.01, 1.0] }}
 fix = ["y"]
-[[body.boundary]]
-region = {{ min = [0.99, -0.01, -1.0], max = [1.01, 0.21, 1.0] }}
-fix = ["x"]
-displacement = [0.3, 0.0, 0.0]
-ramp = "smooth"
-ramp_time = 0.02
-"#
+{columns}"#
     )
 }
 
@@ -68,7 +72,7 @@ fn a_strip_stretched_to_thirty_percent_flows_at_the_yield_stress_and_thins_isoch
         let ys: Vec<f64> = mid.iter().map(|&i| b.particles.position[i].y).collect();
         let width = ys.iter().cloned().fold(f64::MIN, f64::max) - ys.iter().cloned().fold(f64::MAX, f64::min);
         let thickness = mid.iter().map(|&i| d.thickness[i]).sum::<f64>() / mid.len() as f64;
-        let force = summary.monitors.iter().find(|(n, _)| n == "support[3]:strip:reaction_x").unwrap().1.abs();
+        let force = summary.monitors.iter().find(|(n, _)| n == "support[22]:strip:reaction_x").unwrap().1.abs();
         let true_stress = force / (width * thickness);
         let lateral = 1.0 / stretch.sqrt();
         eprintln!(
