@@ -42,7 +42,7 @@ OUT = ROOT / "target" / "study"
 DOC = ROOT / "docs"
 FIG = DOC / "speed-accuracy"
 PRESETS = ROOT / "src" / "scenario" / "presets.toml"
-REF = ROOT.parent / "shared" / "reference"
+REF = ROOT / "tests" / "data"   # reference data, each file's source in its header (docs/cases/README.md)
 G = 9.81
 LEVELS = ("coarse", "middle", "fine")
 PRESET_OF_LEVEL = dict(coarse="draft", middle="standard", fine="fine")

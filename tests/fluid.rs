@@ -1,5 +1,5 @@
-//! Coarse, fast versions of the fluid validation cases (fluids.md), plus the fluid's bookkeeping: exact mass
-//! conservation with outflow, thread-count independence, and a fluid scene scheduling fluid stages only.
+//! Coarse, fast versions of the fluid validation cases (docs/cases/fluids.md), plus the fluid's bookkeeping:
+//! exact mass conservation with outflow, thread-count independence, and a fluid scene scheduling fluid stages only.
 //! The full studies (three resolutions and more) run with `python3 benches/validation/fluids.py`.
 
 mod common;
@@ -31,7 +31,7 @@ fn acoustic_pulse_travels_at_the_speed_of_sound() {
     let t1 = arrival(&read_series(&path, "p_near"), 1e5, amp);
     let t2 = arrival(&read_series(&path, "p_far"), 1e5, amp);
     let c = 0.4 / (t2 - t1);
-    // fluids.md / issue: the pulse travels at c0 within 1 %
+    // docs/cases/fluids.md / issue: the pulse travels at c0 within 1 %
     assert!((c - 1482.0).abs() / 1482.0 < 0.01, "pulse speed {c:.1} m/s against 1482 m/s");
 }
 
@@ -176,9 +176,7 @@ fn martin_moyce_front(k: f64, end_time: &str) -> Vec<(f64, f64, f64)> {
 /// of a fluid particle below the floor over the series times, in spacings (≤ 0: none crossed).
 fn martin_moyce(k: f64, end_time: &str, extra: &[(&str, &str)]) -> (Vec<(f64, f64, f64)>, f64) {
     let (front, floor) = dam_break("dam_break_mm_2d", 0.05715, ("0.0014288", "0.5"), k, end_time, extra);
-    let data = std::fs::read_to_string(repo_path("../shared/reference/dam_break_martin_moyce.csv"))
-        .or_else(|_| std::fs::read_to_string(repo_path("tests/data/dam_break_martin_moyce.csv")))
-        .unwrap();
+    let data = std::fs::read_to_string(repo_path("tests/data/dam_break_martin_moyce.csv")).unwrap();
     let out =
         csv_pairs(&data).into_iter().filter_map(|(t, exp)| interpolate(&front, t).map(|sim| (t, exp, sim))).collect();
     (out, floor)

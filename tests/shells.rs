@@ -118,7 +118,7 @@ fn sze_tip(spacing: f64, fraction: f64) -> (f64, f64) {
 
 #[test]
 fn large_deflection_cantilever_within_two_percent_of_sze() {
-    // shells.md §2 / sze31_cantilever_shear.csv: P/Pmax, −u, w
+    // docs/cases/shells.md §2 / tests/data/sze31_cantilever_shear.csv: P/Pmax, −u, w
     for (fraction, u_ref, w_ref) in [(0.4, 1.184, 4.292), (1.0, 3.286, 6.698)] {
         let (u, w) = sze_tip(0.5, fraction);
         assert!((u / u_ref - 1.0).abs() < 0.02, "P/Pmax {fraction}: −u {u} vs {u_ref}");
@@ -199,8 +199,8 @@ fn tip_after(text: &str, t: f64, x: f64) -> sph_core::Vec3 {
 
 #[test]
 fn twisted_beam_thick_coarse() {
-    // MacNeal–Harder, t = 0.32 (shells.md §1), loads named after the loaded (tip) section: along its width
-    // (global z here) 5.424e-3, normal to it (global y) 1.754e-3. Measured: Δx 0.55 +0.26 %, Δx 0.275 +1.30 %.
+    // MacNeal–Harder, t = 0.32 (docs/cases/shells.md §1), loads named after the loaded (tip) section: along its
+    // width (global z here) 5.424e-3, normal to it (global y) 1.754e-3. Measured: Δx 0.55 +0.26 %, Δx 0.275 +1.30 %.
     let (u, _, _) = run_static(&twisted_newton(0.55, "0.32", "[0.0, 0.0, 1.0]"), "tip_width");
     assert!((u.z / 5.424e-3 - 1.0).abs() < 0.01, "tip-width load: {:e}", u.z);
     let (u, _, _) = run_static(&twisted_newton(0.275, "0.32", "[0.0, 1.0, 0.0]"), "tip_normal");

@@ -3,8 +3,8 @@
 by fissure and by PySPH's WCSPH scheme on the same particles, one code after the other on this machine.
 
 Measures, for each run: particles, steps, wall time, particle-steps/s, peak memory (maximum resident set size,
-from /usr/bin/time), and the surge front against Martin & Moyce (/work/shared/reference, the error definition
-of benches/validation/fluids.py). Writes docs/peers.md (unless --no-doc) and target/peers/results.json.
+from /usr/bin/time), and the surge front against Martin & Moyce (tests/data/dam_break_martin_moyce.csv, with
+the error definition of benches/validation/fluids.py). Writes docs/peers.md (unless --no-doc) and target/peers/results.json.
 
 Usage:  python3 benches/peers/pysph_dam_break.py [--resolution K] [--fissure PATH] [--venv DIR] [--no-openmp]
         K: spacing a/K (default 20: 20-30 s per run here); the scenario file's own resolution is a/40.
@@ -21,7 +21,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "scenarios" / "dam_break_mm_2d.toml"
-REF = ROOT.parent / "shared" / "reference" / "dam_break_martin_moyce.csv"
+REF = ROOT / "tests" / "data" / "dam_break_martin_moyce.csv"
 MPS = ROOT / "tests" / "data" / "koshizuka_oka_mps.csv"
 A = 0.05715            # column width a [m]; the column is a x 2a, the tank 15a long, 3a high, open at the top
 G = 9.81

@@ -21,7 +21,7 @@ from dam_break_front import front_against, front_against_computation, load_compu
 
 ROOT = Path(__file__).resolve().parents[2]
 EXE = Path(os.environ.get("FISSURE_EXE", ROOT / "target" / "release" / "fissure"))
-REF = ROOT.parent / "shared" / "reference" / "dam_break_martin_moyce.csv"
+REF = ROOT / "tests" / "data" / "dam_break_martin_moyce.csv"
 MPS = ROOT / "tests" / "data" / "koshizuka_oka_mps.csv"
 A = 0.05715
 WALL_FUNCTION = (("alpha = 0.02\n", "alpha = 0.02\nviscosity = 1.0e-3\n"),

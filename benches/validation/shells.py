@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Shell verification study (shells.md): runs each shell case of scenarios/ at several resolutions with the
+"""Shell verification study (docs/cases/shells.md): runs each shell case of scenarios/ at several resolutions with the
 release `fissure` binary, measures the error against its reference and the cost, and writes
 
   docs/validation/shells_study.md   tables (particles, steps, wall time, error) per case
@@ -24,7 +24,7 @@ import os
 EXE = Path(os.environ.get("FISSURE_EXE", ROOT / "target" / "release" / "fissure"))
 OUT = ROOT / "target" / "validation"
 DOC = ROOT / "docs" / "validation"
-REF = ROOT.parent / "shared" / "reference"
+REF = ROOT / "tests" / "data"   # reference data, each file's source in its header (docs/cases/README.md)
 THREADS = 2
 FINEST = False
 
