@@ -6,7 +6,7 @@ across the accuracy knobs, run with the release `fissure` binary; writes
   docs/speed-accuracy/*.png       error against wall time per case, the Pareto front marked
   src/scenario/presets.toml       the `quality` presets (draft / standard / fine), derived from the fronts
 
-Usage:  python3 benches/study.py [--jobs N] [--cases a,b] [--rerun] [--report-only]
+Usage:  python3 benches/study.py [--jobs N] [--cases a,b] [--rerun] [--report-only] [--check]
 Needs:  cargo build --release; pip install h5py matplotlib numpy
 
 Every run is one thread (`--threads 1`), `--jobs` runs go side by side (default 2, the development machine's
@@ -525,6 +525,26 @@ def report(results):
     (DOC / "speed-accuracy.md").write_text("\n".join(parts))
 
 
+def check(cases, variants, levels):
+    """--check: the named cases, variants and levels exist, and the reference data, the scenarios and the presets
+    load; runs nothing."""
+    import tomllib
+    names = {c.name for c in CASES}
+    knobs = {v for family in KNOBS.values() for v in family}
+    for kind, asked, known in (("case", cases, names), ("variant", variants, knobs), ("level", levels, LEVELS)):
+        unknown = sorted(set(asked or ()) - set(known))
+        if unknown:
+            raise SystemExit(f"unknown {kind}(s) {', '.join(unknown)}; known: {' '.join(sorted(known))}")
+    mm = np.loadtxt(REF / "dam_break_martin_moyce.csv", delimiter=",", skiprows=3)
+    sze = np.loadtxt(REF / "sze31_cantilever_shear.csv", delimiter=",", skiprows=3)
+    assert mm.shape[1] == 2 and np.isclose(sze[:, 0], 1.0).any()
+    assert load_computation(ROOT / "tests" / "data" / "koshizuka_oka_mps.csv").shape[1] == 2
+    for c in CASES:
+        tomllib.loads((ROOT / "scenarios" / c.scenario).read_text())
+    tomllib.loads(PRESETS.read_text())
+    print(f"check: ok ({len(CASES)} cases, 3 reference files, the presets)")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=2)
@@ -534,7 +554,10 @@ def main():
     ap.add_argument("--rerun", action="store_true", help="ignore cached results")
     ap.add_argument("--report-only", action="store_true", help="rewrite the report from cached results")
     ap.add_argument("--cache", default="results.json", help="cache file under target/study (side-by-side studies)")
+    ap.add_argument("--check", action="store_true", help="load the reference data and scenarios, run nothing")
     a = ap.parse_args()
+    if a.check:
+        return check(*(x.split(",") if x else None for x in (a.cases, a.variants, a.levels)))
     global CACHE
     CACHE = a.cache
     cache = {} if a.rerun else load_cache()

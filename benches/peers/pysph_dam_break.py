@@ -295,7 +295,19 @@ def main():
     ap.add_argument("--no-doc", action="store_true", help="do not rewrite docs/peers.md")
     ap.add_argument("--doc-only", action="store_true",
                     help="rewrite docs/peers.md's section of this resolution from target/peers/aK/results.json")
+    ap.add_argument("--check", action="store_true",
+                    help="load the reference data and the scenario, build nothing, install nothing, run nothing")
     args = ap.parse_args()
+    if args.check:
+        import numpy as np
+        sys.path.insert(0, str(ROOT / "benches" / "validation"))
+        from dam_break_front import load_computation
+        ref, mps = np.loadtxt(REF, delimiter=",", skiprows=3), load_computation(MPS)
+        assert ref.shape[1] == 2 and mps.shape[1] == 2
+        count = len(re.findall(r"^spacing = [0-9.eE+-]+", SCENARIO.read_text(), flags=re.M))
+        assert count == 2, f"{SCENARIO}: {count} spacings, not the two this script sets"
+        print("check: ok (2 reference files, the scenario)")
+        return
     if args.doc_only:
         info = json.loads((ROOT / "target" / "peers" / f"a{args.resolution}" / "results.json").read_text())
         print(results_table(info))

@@ -78,7 +78,16 @@ def main():
     ap.add_argument("--skip", nargs="*", default=[])
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--fresh", action="store_true", help="rerun the base binary even where its output exists")
+    ap.add_argument("--check", action="store_true", help="parse the arguments and the scenarios, run nothing")
     args = ap.parse_args()
+    if args.check:
+        import tomllib
+        assert args.scenarios, "no scenarios"
+        for s in args.scenarios:
+            with open(s, "rb") as f:
+                tomllib.load(f)
+        print(f"check: ok ({len(args.scenarios)} scenarios, no reference file)")
+        return
     os.makedirs(os.path.join(args.out, "base"), exist_ok=True)
     os.makedirs(os.path.join(args.out, "new"), exist_ok=True)
     bad = 0

@@ -4,7 +4,7 @@ gate lifted at a constant speed instead of at once, to see whether a finite gate
 experiment's lag behind the ideal release (docs/validation/notes.md). The gate is a 3-layer wall against the
 column (x = a to a + 3Δx, up to 0.13 m) with `motion = { velocity = [0, V] }` from t = 0; V = 0 runs without it.
 
-Usage:  python3 benches/validation/dam_break_gate.py [--divisions K] [--speeds V ...] [--free-slip]
+Usage:  python3 benches/validation/dam_break_gate.py [--divisions K] [--speeds V ...] [--free-slip] [--check]
         K: spacing a/K (default 20); V: gate speeds in m/s (default 0 1 2 4 8); --free-slip: without water's
         viscosity and the law of the wall (which also act on the gate)
 Prints per speed the front's error against the data at every data point, its max and mean, and the max against
@@ -50,7 +50,15 @@ def main():
     ap.add_argument("--divisions", type=int, default=20)
     ap.add_argument("--speeds", type=float, nargs="+", default=[0.0, 1.0, 2.0, 4.0, 8.0])
     ap.add_argument("--free-slip", action="store_true")
+    ap.add_argument("--check", action="store_true", help="load the data, build the scenarios, run nothing")
     args = ap.parse_args()
+    if args.check:
+        ref, mps = np.loadtxt(REF, delimiter=",", skiprows=3), load_computation(MPS)
+        assert ref.shape[1] == 2 and mps.shape[1] == 2
+        for v in args.speeds:
+            scenario(args.divisions, v, not args.free_slip)
+        print(f"check: ok (2 reference files, {len(args.speeds)} scenario(s))")
+        return
     out = ROOT / "target" / "gate"
     out.mkdir(parents=True, exist_ok=True)
     ref = np.loadtxt(REF, delimiter=",", skiprows=3)

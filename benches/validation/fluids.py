@@ -7,11 +7,12 @@
   docs/validation/dam_break_wall_pressure.csv   the wall-pressure probes (compared afterwards)
 
 Usage:  python3 benches/validation/fluids.py [case ...] [--threads N] [--divisions K ...]
-                [--hydrostatic-divisions K ...] [--gradient-correction]
+                [--hydrostatic-divisions K ...] [--gradient-correction] [--check]
 Cases:  hydrostatic acoustic martin_moyce koshizuka_oka martin_moyce_viscous koshizuka_oka_viscous
         martin_moyce_wall_function koshizuka_oka_wall_function wall_pressure orifice (default: all); --divisions replaces the dam breaks' resolutions (width / K),
         --hydrostatic-divisions the column's (H / K, default 20 40 80); --gradient-correction runs every case
-        with `gradient_correction = true` in the fluid's material (files and labels marked "+L")
+        with `gradient_correction = true` in the fluid's material (files and labels marked "+L"); --check loads
+        the reference data (tests/data/) and the scenarios and runs nothing
 Needs:  cargo build --release; pip install h5py matplotlib numpy
 """
 import argparse, csv, os, re, subprocess, sys, time
@@ -292,6 +293,26 @@ CASES = dict(hydrostatic=hydrostatic, acoustic=acoustic, martin_moyce=martin_moy
              wall_pressure=wall_pressure, orifice=orifice)
 
 
+# the reference data of the dam-break cases (tests/data/, each file's source in its header)
+REFERENCES = ("dam_break_martin_moyce.csv", "dam_break_koshizuka_oka.csv")
+
+
+def check(cases):
+    """--check: the named cases exist, the reference data and every scenario this file names load; runs nothing."""
+    import tomllib
+    unknown = [c for c in cases if c not in CASES]
+    if unknown:
+        raise SystemExit(f"unknown case(s) {', '.join(unknown)}; known: {' '.join(CASES)}")
+    for name in REFERENCES:
+        ref = np.loadtxt(REF / name, delimiter=",", skiprows=3)
+        assert ref.ndim == 2 and ref.shape[1] == 2 and len(ref) > 3, name
+    assert load_computation(MPS).shape[1] == 2, MPS
+    scenarios = sorted(set(re.findall(r'"([\w.-]+\.toml)"', Path(__file__).read_text())))
+    for s in scenarios:
+        tomllib.loads((ROOT / "scenarios" / s).read_text())
+    print(f"check: ok ({len(cases)} case(s), {len(REFERENCES) + 1} reference files, {len(scenarios)} scenarios)")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("cases", nargs="*", default=list(CASES))
@@ -299,7 +320,10 @@ def main():
     ap.add_argument("--divisions", type=int, nargs="+", help="dam-break resolutions, width / K (default 20 40 60)")
     ap.add_argument("--hydrostatic-divisions", type=int, nargs="+", help="column resolutions, H / K (default 20 40 80)")
     ap.add_argument("--gradient-correction", action="store_true", help="fluid materials get gradient_correction = true")
+    ap.add_argument("--check", action="store_true", help="load the reference data and scenarios, run nothing")
     args = ap.parse_args()
+    if args.check:
+        return check(args.cases)
     global DIVISIONS, HYDROSTATIC_DIVISIONS, CORRECTION
     if args.divisions:
         DIVISIONS = tuple(args.divisions)

@@ -471,6 +471,20 @@ CASES = dict(cantilever=cantilever, sze=sze, rollup=rollup, twisted=twisted, pla
              plastic_viscosity=plastic_viscosity)
 
 
+def check(cases):
+    """--check: the named cases exist, the reference data and every scenario this file names load; runs nothing."""
+    import tomllib
+    unknown = [c for c in cases if c not in CASES]
+    if unknown:
+        raise SystemExit(f"unknown case(s) {', '.join(unknown)}; known: {' '.join(CASES)}")
+    ref = np.loadtxt(REF / "sze31_cantilever_shear.csv", delimiter=",", skiprows=3)
+    assert ref.ndim == 2 and ref.shape[1] == 3 and np.isclose(ref[:, 0], 1.0).any(), "sze31_cantilever_shear.csv"
+    scenarios = sorted(set(re.findall(r'"([\w.-]+\.toml)"', Path(__file__).read_text())))
+    for s in scenarios:
+        tomllib.loads((ROOT / "scenarios" / s).read_text())
+    print(f"check: ok ({len(cases)} case(s), 1 reference file, {len(scenarios)} scenarios)")
+
+
 def main():
     global THREADS, FINEST
     ap = argparse.ArgumentParser()
@@ -478,7 +492,10 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--quick", action="store_true", help="coarse resolutions only")
     ap.add_argument("--finest", action="store_true", help="plate: also a/80 and a/120 (≈ 30 min on 1 thread)")
+    ap.add_argument("--check", action="store_true", help="load the reference data and scenarios, run nothing")
     a = ap.parse_args()
+    if a.check:
+        return check(a.cases)
     THREADS = a.threads
     FINEST = a.finest
     DOC.mkdir(parents=True, exist_ok=True)

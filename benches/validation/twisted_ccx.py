@@ -1,11 +1,11 @@
 #!/usr/bin/env python3
-"""An independent reference for the twisted beam (shells.md §1): the same geometry in CalculiX with 8-node
+"""An independent reference for the twisted beam (docs/cases/shells.md §1): the same geometry in CalculiX with 8-node
 quadratic shell elements (S8R), clamped root, the tip load spread over the tip edge as a uniform line load
 (consistent nodal forces), tip displacement = mean over the tip nodes in the load direction (as fissure's
 study measures it). Checks the MacNeal–Harder references (t = 0.32 and 0.0032) and gives the paper's variant
-(t = 0.032, E = 290e6, P = 0.2), whose 0.1084 in shells.md is a t³-rescaling of the thick case.
+(t = 0.032, E = 290e6, P = 0.2), whose 0.1084 in docs/cases/shells.md is a t³-rescaling of the thick case.
 
-Usage:  python3 benches/validation/twisted_ccx.py [--meshes 24x2,48x4,96x8]
+Usage:  python3 benches/validation/twisted_ccx.py [--meshes 24x2,48x4,96x8] [--check]
 Needs:  CalculiX `ccx` (Debian: apt-get install calculix-ccx)
 Writes: docs/validation/twisted_ccx.md
 """
@@ -87,7 +87,15 @@ def run(nl, nw, t, e, p, axis, ccx):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--meshes", default="24x2,24x4,48x4,96x8")
+    ap.add_argument("--check", action="store_true", help="build every input deck, run nothing (no ccx needed)")
     a = ap.parse_args()
+    if a.check:
+        meshes = [tuple(int(v) for v in m.split("x")) for m in a.meshes.split(",")]
+        for _, t, e, p, axis, _, _ in CASES:
+            for nl, nw in meshes:
+                deck(nl, nw, t, e, p, axis)
+        print(f"check: ok ({len(CASES)} cases × {len(meshes)} meshes, no reference file)")
+        return
     ccx = shutil.which("ccx") or shutil.which("ccx_2.20")
     if not ccx:
         raise SystemExit("CalculiX `ccx` not found (Debian: apt-get install calculix-ccx)")
