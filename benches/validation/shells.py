@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""Shell verification study (docs/cases/shells.md): runs each shell case of scenarios/ at several resolutions with the
-release `fissure` binary, measures the error against its reference and the cost, and writes
+"""Shell verification study (docs/cases/shells.md): runs each shell case of scenarios/ at several resolutions
+with the release `fissure` binary, measures the error against its reference and the cost, and writes
 
   docs/validation/shells_study.md   tables (particles, steps, wall time, error) per case
   docs/validation/shell_*.png       the quantity against its reference, one curve per resolution
@@ -27,6 +27,20 @@ DOC = ROOT / "docs" / "validation"
 REF = ROOT / "tests" / "data"   # reference data, each file's source in its header (docs/cases/README.md)
 THREADS = 2
 FINEST = False
+
+
+def check(cases):
+    """--check: the named cases exist, the reference data and every scenario this file names load; runs nothing."""
+    import tomllib
+    unknown = [c for c in cases if c not in CASES]
+    if unknown:
+        raise SystemExit(f"unknown case(s) {', '.join(unknown)}; known: {' '.join(CASES)}")
+    ref = np.loadtxt(REF / "sze31_cantilever_shear.csv", delimiter=",", skiprows=3)
+    assert ref.ndim == 2 and ref.shape[1] == 3 and np.isclose(ref[:, 0], 1.0).any(), "sze31_cantilever_shear.csv"
+    scenarios = sorted(set(re.findall(r'"([\w.-]+\.toml)"', Path(__file__).read_text())))
+    for s in scenarios:
+        tomllib.loads((ROOT / "scenarios" / s).read_text())
+    print(f"check: ok ({len(cases)} case(s), 1 reference file, {len(scenarios)} scenarios)")
 
 
 def run(case, scenario, label, subs=(), regex=()):
@@ -469,20 +483,6 @@ CASES = dict(cantilever=cantilever, sze=sze, rollup=rollup, twisted=twisted, pla
              hourglass=hourglass, pullout=pullout,
              plastic_plate=plastic_plate, plastic_plate_1mpa=plastic_plate_1mpa,
              plastic_viscosity=plastic_viscosity)
-
-
-def check(cases):
-    """--check: the named cases exist, the reference data and every scenario this file names load; runs nothing."""
-    import tomllib
-    unknown = [c for c in cases if c not in CASES]
-    if unknown:
-        raise SystemExit(f"unknown case(s) {', '.join(unknown)}; known: {' '.join(CASES)}")
-    ref = np.loadtxt(REF / "sze31_cantilever_shear.csv", delimiter=",", skiprows=3)
-    assert ref.ndim == 2 and ref.shape[1] == 3 and np.isclose(ref[:, 0], 1.0).any(), "sze31_cantilever_shear.csv"
-    scenarios = sorted(set(re.findall(r'"([\w.-]+\.toml)"', Path(__file__).read_text())))
-    for s in scenarios:
-        tomllib.loads((ROOT / "scenarios" / s).read_text())
-    print(f"check: ok ({len(cases)} case(s), 1 reference file, {len(scenarios)} scenarios)")
 
 
 def main():
