@@ -3,8 +3,8 @@
 by fissure and by PySPH's WCSPH scheme on the same particles, one code after the other on this machine.
 
 Measures, for each run: particles, steps, wall time, particle-steps/s, peak memory (maximum resident set size,
-from /usr/bin/time), and the surge front against Martin & Moyce (/work/shared/reference, the error definition
-of benches/validation/fluids.py). Writes docs/peers.md (unless --no-doc) and target/peers/results.json.
+from /usr/bin/time), and the surge front against Martin & Moyce (tests/data/dam_break_martin_moyce.csv, with
+the error definition of benches/validation/fluids.py). Writes docs/peers.md (unless --no-doc) and target/peers/results.json.
 
 Usage:  python3 benches/peers/pysph_dam_break.py [--resolution K] [--fissure PATH] [--venv DIR] [--no-openmp]
         K: spacing a/K (default 20: 20-30 s per run here); the scenario file's own resolution is a/40.
@@ -21,7 +21,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "scenarios" / "dam_break_mm_2d.toml"
-REF = ROOT.parent / "shared" / "reference" / "dam_break_martin_moyce.csv"
+REF = ROOT / "tests" / "data" / "dam_break_martin_moyce.csv"
 MPS = ROOT / "tests" / "data" / "koshizuka_oka_mps.csv"
 A = 0.05715            # column width a [m]; the column is a x 2a, the tank 15a long, 3a high, open at the top
 G = 9.81
@@ -295,7 +295,19 @@ def main():
     ap.add_argument("--no-doc", action="store_true", help="do not rewrite docs/peers.md")
     ap.add_argument("--doc-only", action="store_true",
                     help="rewrite docs/peers.md's section of this resolution from target/peers/aK/results.json")
+    ap.add_argument("--check", action="store_true",
+                    help="load the reference data and the scenario, build nothing, install nothing, run nothing")
     args = ap.parse_args()
+    if args.check:
+        import numpy as np
+        sys.path.insert(0, str(ROOT / "benches" / "validation"))
+        from dam_break_front import load_computation
+        ref, mps = np.loadtxt(REF, delimiter=",", skiprows=3), load_computation(MPS)
+        assert ref.shape[1] == 2 and mps.shape[1] == 2
+        count = len(re.findall(r"^spacing = [0-9.eE+-]+", SCENARIO.read_text(), flags=re.M))
+        assert count == 2, f"{SCENARIO}: {count} spacings, not the two this script sets"
+        print("check: ok (2 reference files, the scenario)")
+        return
     if args.doc_only:
         info = json.loads((ROOT / "target" / "peers" / f"a{args.resolution}" / "results.json").read_text())
         print(results_table(info))
