@@ -1,6 +1,7 @@
 //! The `fissure` command line (`run`, `check`, `info`, `schema`), as a library function so that the Rust binary and the
 //! Python console script are the same program.
 
+use crate::output::OutputError;
 use crate::run::{Progress, RunError, RunOptions};
 use crate::scenario;
 use clap::{Parser, Subcommand};
@@ -27,6 +28,9 @@ enum Command {
         /// No progress output, only errors and the summary
         #[arg(short, long)]
         quiet: bool,
+        /// Replace an existing output file that is not a fissure result (the scenario itself is never replaced)
+        #[arg(long)]
+        force: bool,
     },
     /// Check a scenario without running it.
     Check { scenario: PathBuf },
@@ -37,7 +41,8 @@ enum Command {
 }
 
 /// Runs the command line `args` (the first one is the program name) and returns the exit code:
-/// 0 success, 1 the run failed, 2 bad input (scenario, arguments, unreadable file).
+/// 0 success, 1 the run failed, 2 bad input (scenario, arguments, unreadable file, an output that may not be
+/// written).
 pub fn main_with_args<I, T>(args: I) -> i32
 where
     I: IntoIterator<Item = T>,
@@ -51,7 +56,7 @@ where
         }
     };
     match cli.command {
-        Command::Run { scenario, output, threads, quiet } => {
+        Command::Run { scenario, output, threads, quiet, force } => {
             let mut scene = match scenario::load_file(&scenario) {
                 Ok(s) => s,
                 Err(e) => return scenario_error(e),
@@ -61,7 +66,7 @@ where
                 PathBuf::from(stem).with_extension("h5")
             });
             let progress = if quiet { Progress::Quiet } else { Progress::Auto };
-            let opts = RunOptions { output, threads: threads.map(usize::from), progress };
+            let opts = RunOptions { output, threads: threads.map(usize::from), progress, force };
             match crate::run::run(&mut scene, &opts) {
                 Ok(summary) => {
                     println!("{summary}");
@@ -72,6 +77,11 @@ where
                     eprintln!("  results up to t = {time:.6e} s are in {} (marked failed)", output.display());
                     println!("{summary}");
                     1
+                }
+                Err(RunError::Output(e @ OutputError::Refused { .. })) => {
+                    eprintln!("error: {e}");
+                    eprintln!("error: nothing was run");
+                    2
                 }
                 Err(e) => {
                     eprintln!("error: {e}");

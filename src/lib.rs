@@ -12,6 +12,7 @@
 //!     output: "ballistic.h5".into(),
 //!     threads: None,
 //!     progress: fissure::run::Progress::Quiet,
+//!     force: false,
 //! };
 //! let summary = fissure::run::run(&mut scene, &opts).unwrap();
 //! println!("{summary}");

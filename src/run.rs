@@ -2,7 +2,7 @@
 //! Output is created only after the scene has been fully checked (that happened when it was loaded), frames
 //! are flushed as they are written, and a failed run records why in the file before returning.
 
-use crate::output::{BodyFrame, FieldData, OutputError, OutputWriter, RunMeta, RunStatus};
+use crate::output::{BodyFrame, FieldData, OutputError, OutputWriter, RunMeta, RunStatus, Target};
 use crate::scene::Scene;
 use sph_core::particles::FieldRef;
 use sph_core::schedule::{Energies, GroupReport};
@@ -27,6 +27,9 @@ pub struct RunOptions {
     /// Overrides `[simulation] threads`.
     pub threads: Option<usize>,
     pub progress: Progress,
+    /// Replace an existing `output` that is not a result fissure wrote (`fissure run --force`). The
+    /// scenario file itself and a file another process holds are refused regardless.
+    pub force: bool,
 }
 
 /// What a finished (or failed) run did.
@@ -156,7 +159,8 @@ fn run_in_pool(scene: &mut Scene, opts: &RunOptions, threads: usize) -> Result<R
         dt_policy: scene.schedule.policy().describe(),
         dimension: scene.settings.dim,
     };
-    let mut out = OutputWriter::create(&opts.output, &meta)?;
+    let target = Target::claim(&opts.output, Some(&scene.source_path), opts.force)?;
+    let mut out = OutputWriter::create_in(target, &meta)?;
     for (name, cols) in scene.global_series() {
         let cols: Vec<&str> = cols.iter().map(String::as_str).collect();
         out.declare_series(&name, &cols)?;

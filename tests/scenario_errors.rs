@@ -351,3 +351,80 @@ fn keys_of_every_physics_are_known_in_the_shared_tables() {
     let (msg, _, _, _) = broken("kind = \"particles\"", "kind = \"rigid\"");
     assert!(msg.contains("available kinds: particles, fluid, wall, shell"), "{msg}");
 }
+
+/// Issue #18 item 3: names that cannot be HDF5 link names were refused by the output writer only once the
+/// run had truncated the result file; they are scenario errors now, located at the name.
+#[test]
+fn probe_and_body_names_that_cannot_name_output_are_refused() {
+    for bad in ["a/b", ".", " p", "p ", "p\\u0000q"] {
+        let (msg, line, col, key) = broken("name = \"p\"", &format!("name = \"{bad}\""));
+        assert_eq!((line, col, key.as_str()), (18, 8, "probe[0].name"), "{bad}: {msg}");
+        assert!(msg.contains("cannot name its series"), "{bad}: {msg}");
+    }
+    for bad in ["a/b", ".", " b", "b\\u0000"] {
+        let text = GOOD.replacen("name = \"b\"", &format!("name = \"{bad}\""), 1).replacen(
+            "body = \"b\"",
+            &format!("body = \"{bad}\""),
+            1,
+        );
+        let (msg, line, _, key) = first_error(&text, bad);
+        assert_eq!((line, key.as_str()), (11, "body[0].name"), "{bad}: {msg}");
+        assert!(msg.contains("cannot name its output group"), "{bad}: {msg}");
+    }
+}
+
+/// Issue #18 item 3: magnitudes no material has (density 1e308 ran and was reported as an unstable run).
+#[test]
+fn non_physical_density_and_sound_speed_are_refused() {
+    let (msg, line, col, key) = broken("density = 1000.0", "density = 1e308");
+    assert_eq!((line, col, key.as_str()), (8, 11, "material[0].density"), "{msg}");
+    assert!(msg.contains("not physical"), "{msg}");
+    let fluid = std::fs::read_to_string(common::repo_path("scenarios/acoustic_pulse_2d.toml")).unwrap();
+    let text = fluid.replacen("sound_speed = 1482.0", "sound_speed = 1e200", 1);
+    let (msg, line, col, key) = first_error(&text, "sound_speed = 1e200");
+    assert_eq!((line, col, key.as_str()), (17, 15, "material[0].sound_speed"), "{msg}");
+    assert!(msg.contains("not physical"), "{msg}");
+}
+
+#[test]
+fn min_dt_above_max_dt_is_refused() {
+    let (msg, line, _, key) = broken("output_interval = 0.05", "output_interval = 0.05\nmin_dt = 1e-2\nmax_dt = 1e-3");
+    assert_eq!((line, key.as_str()), (4, "simulation.min_dt"), "{msg}");
+    assert!(msg.contains("min_dt (1e-2 s) is above max_dt (1e-3 s)"), "{msg}");
+    // without max_dt the bound is the output interval
+    let (msg, _, _, key) = broken("output_interval = 0.05", "output_interval = 0.05\nmin_dt = 0.06");
+    assert_eq!(key, "simulation.min_dt", "{msg}");
+}
+
+/// Issue #18 item 3: `check` said ok to each of these and `run` refused only after truncating the result.
+/// Both refuse now (exit 2), with the location, and the earlier result is untouched.
+#[test]
+fn check_and_run_refuse_what_used_to_fail_after_the_output_was_opened() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("result.h5");
+    std::fs::write(&out, b"an earlier result").unwrap();
+    let exe = env!("CARGO_BIN_EXE_fissure");
+    let cases = [
+        ("name = \"p\"", "name = \"a/b\"", "bad.toml:18:8"),
+        ("name = \"p\"", "name = \"p \"", "bad.toml:18:8"),
+        ("density = 1000.0", "density = 1e308", "bad.toml:8:11"),
+        ("output_interval = 0.05", "output_interval = 0.05\nmin_dt = 1e-2\nmax_dt = 1e-3", "bad.toml:4:10"),
+    ];
+    for (from, to, at) in cases {
+        let scen = dir.path().join("bad.toml");
+        std::fs::write(&scen, GOOD.replacen(from, to, 1)).unwrap();
+        for cmd in ["check", "run"] {
+            let mut c = std::process::Command::new(exe);
+            c.args([cmd, scen.to_str().unwrap()]);
+            if cmd == "run" {
+                c.args(["-o", out.to_str().unwrap(), "-q", "--force"]);
+            }
+            let o = c.output().unwrap();
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(2), "{cmd} {to}: {err}");
+            assert!(err.contains(at), "{cmd} {to}: {err}");
+        }
+        assert_eq!(std::fs::read(&out).unwrap(), b"an earlier result", "{to}");
+        assert!(!dir.path().join("result.xmf").exists(), "{to}");
+    }
+}

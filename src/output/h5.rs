@@ -16,7 +16,8 @@ use ndarray::ArrayView2;
 
 use super::xdmf::XdmfDoc;
 use super::{
-    check_name, iso8601_utc, BodyFrame, Context, FieldData, OutputError, RunMeta, RunStatus, POSITION_FIELD, UNITS,
+    check_name, iso8601_utc, BodyFrame, Context, FieldData, OutputError, RunMeta, RunStatus, Target, POSITION_FIELD,
+    UNITS,
 };
 
 /// Rows per chunk of a series dataset.
@@ -67,14 +68,31 @@ pub struct OutputWriter {
     frame_count: usize,
     xdmf: XdmfDoc,
     finished: bool,
+    /// The output's lock; declared last, so that it is released after the file is closed.
+    _target: Target,
 }
 
 impl OutputWriter {
     /// Creates (or truncates) the result file at `path`, writes the run
-    /// metadata and an empty XDMF sidecar.
+    /// metadata and an empty XDMF sidecar. Any existing regular file is
+    /// replaced ([`Target::claim`] with `force`); a file another process
+    /// holds is refused before anything is truncated.
     pub fn create(path: &Path, meta: &RunMeta) -> Result<Self, OutputError> {
+        Self::create_in(Target::claim(path, None, true)?, meta)
+    }
+
+    /// Creates the result file of a claimed `target` (which stays locked
+    /// while the writer lives), writes the run metadata and an empty XDMF
+    /// sidecar.
+    pub fn create_in(target: Target, meta: &RunMeta) -> Result<Self, OutputError> {
+        let path = target.path().to_path_buf();
+        let path = path.as_path();
         let xdmf = XdmfDoc::new(path)?;
-        let file = File::create(path).ctx(path, || "cannot create HDF5 file")?;
+        // the claim holds the file's lock; HDF5's own would conflict with it
+        let file = File::with_options()
+            .with_fapl(|fapl| fapl.file_locking(cfg!(not(unix))))
+            .create(path)
+            .ctx(path, || "cannot create HDF5 file")?;
         let frames = file.create_group("frames").ctx(path, || "cannot create /frames")?;
         let series_group = file.create_group("series").ctx(path, || "cannot create /series")?;
         let mut writer = Self {
@@ -86,6 +104,7 @@ impl OutputWriter {
             frame_count: 0,
             xdmf,
             finished: false,
+            _target: target,
         };
         writer.write_meta(meta)?;
         writer.flush()?;

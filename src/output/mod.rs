@@ -1,6 +1,8 @@
 //! Result output: one HDF5 file per run, an XDMF sidecar for ParaView, and a
 //! human-readable summary of an existing result file.
 //!
+//! * [`Target`] takes the output before anything is written: it refuses the input scenario itself, files
+//!   fissure did not write (unless forced) and a file another run is writing, and locks it.
 //! * [`OutputWriter`] creates `out.h5`, records the run metadata as root
 //!   attributes, appends particle snapshots under `/frames/NNNNNN/<body>/` and
 //!   time series under `/series/<name>`, and marks the run complete or failed
@@ -15,6 +17,7 @@
 
 mod h5;
 mod info;
+mod target;
 mod xdmf;
 
 use std::path::{Path, PathBuf};
@@ -24,6 +27,7 @@ use nalgebra::Vector3;
 
 pub use h5::{frame_group_name, OutputWriter, RESERVED_ATTRS, SERIES_CHUNK_ROWS};
 pub use info::describe;
+pub use target::Target;
 pub use xdmf::xdmf_path;
 
 /// Name of the field every body must carry: particle positions, `(n, 3)`, m.
@@ -134,6 +138,10 @@ pub enum OutputError {
     /// An existing file does not have the expected fissure layout.
     #[error("{path}: not a fissure result file: {what}")]
     Format { path: PathBuf, what: String },
+    /// The output may not be written ([`Target::claim`]): it is the input, a file fissure did not write,
+    /// or another process holds it. Nothing was written.
+    #[error("{path}: refused as output: {what}")]
+    Refused { path: PathBuf, what: String },
 }
 
 impl OutputError {
@@ -143,7 +151,8 @@ impl OutputError {
             OutputError::Hdf5 { path, .. }
             | OutputError::Io { path, .. }
             | OutputError::Invalid { path, .. }
-            | OutputError::Format { path, .. } => path,
+            | OutputError::Format { path, .. }
+            | OutputError::Refused { path, .. } => path,
         }
     }
 
@@ -173,14 +182,20 @@ impl<T> Context<T> for Result<T, std::io::Error> {
     }
 }
 
+/// What a name of a body, field or series must be to be one HDF5 link name (see [`is_valid_name`]).
+pub const NAME_RULE: &str = "a name must be non-empty, not `.`, without '/', NUL or surrounding spaces";
+
+/// Whether `name` can be used as a single HDF5 link name (a body, field or series name): non-empty, not
+/// `.`, without `/` or NUL, not starting or ending with whitespace. The scenario checks body and probe names
+/// with this before anything is written.
+pub fn is_valid_name(name: &str) -> bool {
+    !(name.is_empty() || name == "." || name.contains('/') || name.contains('\0') || name.trim() != name)
+}
+
 /// Checks that `name` can be used as a single HDF5 link name.
 pub(crate) fn check_name(path: &Path, what: &str, name: &str) -> Result<(), OutputError> {
-    let bad = name.is_empty() || name == "." || name.contains('/') || name.contains('\0') || name.trim() != name;
-    if bad {
-        return Err(OutputError::invalid(
-            path,
-            format!("invalid {what} name {name:?}: must be non-empty, without '/', NUL or surrounding spaces"),
-        ));
+    if !is_valid_name(name) {
+        return Err(OutputError::invalid(path, format!("invalid {what} name {name:?}: {NAME_RULE}")));
     }
     Ok(())
 }

@@ -24,8 +24,11 @@ pub fn build<'s>(
     for b in specs {
         let bs = b.get_ref();
         let name = bs.name.get_ref();
-        if name.is_empty() || name.contains('/') {
-            c.err("body names must be non-empty and contain no `/`", span(&bs.name));
+        if !crate::output::is_valid_name(name) {
+            c.err(
+                format!("body name {name:?} cannot name its output group: {}", crate::output::NAME_RULE),
+                span(&bs.name),
+            );
         }
         if world.body_id(name).is_some() {
             c.err(format!("body `{name}` is defined twice"), span(&bs.name));

@@ -42,6 +42,17 @@ impl Checker<'_> {
         }
     }
 
+    /// A finite number > 0 and at most `max`, the largest magnitude the physics stays meaningful at (a value
+    /// above it is refused with `help`, which says where the bound comes from).
+    pub fn positive_at_most(&mut self, v: &Spanned<f64>, what: &str, max: f64, help: &str) -> Option<f64> {
+        let x = self.positive(v, what)?;
+        if x > max {
+            self.err_help(format!("{what} {x:e} is not physical: above {max:e}"), span(v), help);
+            return None;
+        }
+        Some(x)
+    }
+
     /// An optional number in [lo, hi], `default` when absent.
     pub fn number(&mut self, v: &Option<Spanned<f64>>, default: f64, lo: f64, hi: f64, what: &str) -> Option<f64> {
         match v {

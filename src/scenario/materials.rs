@@ -4,6 +4,12 @@
 use super::check::{span, Checker};
 use super::schema::{MaterialSpec, Spanned};
 
+/// The largest density a material may have, kg/m³: the densest solids are about 2.3e4 kg/m³, and this leaves
+/// room for mass scaling; far above it masses, pressures and energies lose their meaning (and overflow).
+pub const MAX_DENSITY: f64 = 1e6;
+const MAX_DENSITY_HELP: &str =
+    "the densest materials are about 2.3e4 kg/m³ (osmium); fissure accepts up to 1e6 kg/m³ (mass scaling included)";
+
 /// One material: its density (1 where the given one is invalid, already reported) and its table.
 pub struct Material<'s> {
     pub density: f64,
@@ -21,7 +27,7 @@ impl<'s> Materials<'s> {
             if list.iter().any(|k| k.spec.name.get_ref() == m.name.get_ref()) {
                 c.err(format!("material `{}` is defined twice", m.name.get_ref()), span(&m.name));
             }
-            let density = c.positive(&m.density, "density").unwrap_or(1.0);
+            let density = c.positive_at_most(&m.density, "density", MAX_DENSITY, MAX_DENSITY_HELP).unwrap_or(1.0);
             list.push(Material { density, spec: m });
         }
         Self(list)

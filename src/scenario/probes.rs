@@ -28,6 +28,17 @@ pub fn probes(c: &mut Checker, world: &World, refs: &BodyRefs, specs: &[Spanned<
     let mut probes: Vec<Probe> = Vec::new();
     for p in specs {
         let ps = p.get_ref();
+        if !crate::output::is_valid_name(ps.name.get_ref()) {
+            c.err(
+                format!(
+                    "probe name {:?} cannot name its series /series/<name>: {}",
+                    ps.name.get_ref(),
+                    crate::output::NAME_RULE
+                ),
+                span(&ps.name),
+            );
+            continue;
+        }
         if probes.iter().any(|q| q.name == *ps.name.get_ref()) || RESERVED.contains(&ps.name.get_ref().as_str()) {
             c.err(
                 format!("probe name `{}` is already used (energy, mass and timestep are reserved)", ps.name.get_ref()),

@@ -254,6 +254,12 @@ fn policy(c: &mut Checker, s: &SimulationSpec, t: &Times, courant: f64) -> Optio
         Some(v) => c.positive(v, "min_dt"),
         None => t.end_time.map(|e| e * MIN_DT_FRACTION),
     };
+    if let (Some(lo), Some(hi), None) = (min_dt, max_dt, &s.dt) {
+        if lo > hi {
+            let given = if s.max_dt.is_some() { "max_dt" } else { "max_dt (the shorter output interval)" };
+            c.err(format!("min_dt ({lo:e} s) is above {given} ({hi:e} s)"), s.min_dt.as_ref().and_then(span));
+        }
+    }
     let policy = match &s.dt {
         Some(v) => {
             if s.courant.is_some() {

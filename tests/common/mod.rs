@@ -19,6 +19,7 @@ pub fn try_run(
         output: dir.join(format!("{name}.h5")),
         threads,
         progress: fissure::run::Progress::Quiet,
+        force: false,
     };
     fissure::run::run(scene, &opts)
 }

@@ -425,6 +425,7 @@ impl PyScene {
             output: path,
             threads: Some(threads),
             progress: if progress { Progress::Auto } else { Progress::Quiet },
+            force: false,
         };
         let (scene, _) = self.scene_mut();
         let summary = py.detach(|| fissure::run::run(scene, &opts)).map_err(|e| run_error(py, &e))?;

@@ -223,6 +223,10 @@ struct EosParts {
     tension: Option<Tension>,
 }
 
+/// The largest `sound_speed` a fluid accepts, m/s: real materials stay below 2e4 m/s; far above it the
+/// pressures (ρ c0²) and the time step lose their meaning.
+pub const MAX_SOUND_SPEED: f64 = 1e5;
+
 /// The equation of state and the tension policy of a fluid material; `None` without `sound_speed`.
 fn eos(c: &mut Checker, m: &MaterialSpec, bs: &BodySpec, d: &FluidMaterialDefaults) -> Option<EosParts> {
     let f = &m.fluid;
@@ -234,7 +238,12 @@ fn eos(c: &mut Checker, m: &MaterialSpec, bs: &BodySpec, d: &FluidMaterialDefaul
         );
         return None;
     };
-    let c0 = c.positive(c0, "sound_speed");
+    let c0 = c.positive_at_most(
+        c0,
+        "sound_speed",
+        MAX_SOUND_SPEED,
+        "sound speeds of real materials are below 2e4 m/s (diamond 1.8e4); fissure accepts up to 1e5 m/s",
+    );
     let kind = match &f.eos {
         None => Some(d.eos.as_str()),
         Some(e) => c.one_of(e, &["tait", "linear"], "equation of state"),

@@ -1,0 +1,171 @@
+//! Issue #18, data loss and corruption: what `fissure run` may write over, two runs on one output, a write
+//! error, and files killed mid-write.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// A small, fast scene (27 particles falling for 0.1 s, three frames).
+const SCENE: &str = r#"[simulation]
+end_time = 0.1
+output_interval = 0.05
+gravity = [0.0, 0.0, -9.81]
+
+[[material]]
+name = "m"
+density = 1000.0
+
+[[body]]
+name = "b"
+kind = "particles"
+material = "m"
+spacing = 0.1
+shape = { type = "box", min = [0.0, 0.0, 0.0], max = [0.3, 0.3, 0.3] }
+"#;
+
+fn fissure(args: &[&Path]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_fissure")).args(args).output().unwrap()
+}
+
+fn run(scenario: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_fissure"));
+    c.arg("run").arg(scenario).arg("-o").arg(out).arg("-q").args(extra);
+    c.output().unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn scenario(dir: &Path) -> PathBuf {
+    let p = dir.join("scene.toml");
+    std::fs::write(&p, SCENE).unwrap();
+    p
+}
+
+/// `fissure info` on `path` succeeds and says the run is complete.
+fn assert_complete(path: &Path) {
+    let o = fissure(&[Path::new("info"), path]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "info {}: {}", path.display(), stderr(&o));
+    assert!(text.contains("status          complete"), "{text}");
+}
+
+#[test]
+fn the_scenario_itself_is_never_an_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let scen = scenario(dir.path());
+    std::fs::create_dir(dir.path().join("sub")).unwrap();
+    std::fs::hard_link(&scen, dir.path().join("hard.h5")).unwrap();
+    std::os::unix::fs::symlink(&scen, dir.path().join("soft.h5")).unwrap();
+    let other_names =
+        [scen.clone(), dir.path().join("sub/../scene.toml"), dir.path().join("hard.h5"), dir.path().join("soft.h5")];
+    for out in &other_names {
+        for extra in [&[][..], &["--force"][..]] {
+            let o = run(&scen, out, extra);
+            assert_eq!(o.status.code(), Some(2), "{} {extra:?}: {}", out.display(), stderr(&o));
+            assert!(stderr(&o).contains("is the scenario file"), "{}", stderr(&o));
+            assert_eq!(std::fs::read_to_string(&scen).unwrap(), SCENE);
+        }
+    }
+    // the sidecar of `scene.h5` would be `scene.xmf`: a scenario of that name is safe too
+    let xmf_scen = dir.path().join("other.xmf");
+    std::fs::write(&xmf_scen, SCENE).unwrap();
+    let o = run(&xmf_scen, &dir.path().join("other.h5"), &["--force"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(&xmf_scen).unwrap(), SCENE);
+    assert!(!dir.path().join("other.h5").exists());
+}
+
+#[test]
+fn files_fissure_did_not_write_are_replaced_only_with_force() {
+    let dir = tempfile::tempdir().unwrap();
+    let scen = scenario(dir.path());
+    let notes = dir.path().join("notes.h5");
+    std::fs::write(&notes, "my notes").unwrap();
+    let foreign = dir.path().join("foreign.h5");
+    hdf5::File::create(&foreign).unwrap().new_attr::<f64>().create("x").unwrap();
+    let foreign_bytes = std::fs::read(&foreign).unwrap();
+    for (out, bytes) in [(&notes, b"my notes".to_vec()), (&foreign, foreign_bytes)] {
+        let o = run(&scen, out, &[]);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
+        assert_eq!(std::fs::read(out).unwrap(), bytes);
+        assert!(!out.with_extension("xmf").exists());
+        let o = run(&scen, out, &["--force"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert_complete(out);
+    }
+    // a sidecar that is not fissure's is left alone too
+    let out = dir.path().join("r.h5");
+    std::fs::write(dir.path().join("r.xmf"), "<my own xml/>").unwrap();
+    let o = run(&scen, &out, &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(!out.exists(), "a refused run leaves no new file behind");
+    assert_eq!(std::fs::read_to_string(dir.path().join("r.xmf")).unwrap(), "<my own xml/>");
+    // directories and devices are never replaced
+    for out in [dir.path().join("sub.h5"), PathBuf::from("/dev/null")] {
+        let _ = std::fs::create_dir(dir.path().join("sub.h5"));
+        let o = run(&scen, &out, &["--force"]);
+        assert_eq!(o.status.code(), Some(2), "{}: {}", out.display(), stderr(&o));
+    }
+}
+
+#[test]
+fn an_earlier_result_is_replaced() {
+    let dir = tempfile::tempdir().unwrap();
+    let scen = scenario(dir.path());
+    let out = dir.path().join("r.h5");
+    for _ in 0..2 {
+        let o = run(&scen, &out, &[]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert_complete(&out);
+    }
+}
+
+/// Issue #18 item 1: a second run on an output that a run is writing used to truncate it before failing
+/// on HDF5's lock; it is refused before anything is touched, and the first run's file stays whole.
+#[test]
+fn a_second_run_leaves_the_output_of_a_running_one_intact() {
+    let dir = tempfile::tempdir().unwrap();
+    let scen = scenario(dir.path());
+    let out = dir.path().join("r.h5");
+    // the first "run": this process writing the output through the library, two frames so far
+    let mut writer = {
+        let meta = fissure::output::RunMeta {
+            version: "test".into(),
+            scenario_text: SCENE.into(),
+            scenario_path: "scene.toml".into(),
+            start_time: "2025-01-01T00:00:00Z".into(),
+            threads: 1,
+            dt_policy: "-".into(),
+            dimension: 3,
+        };
+        let target = fissure::output::Target::claim(&out, Some(&scen), false).unwrap();
+        fissure::output::OutputWriter::create_in(target, &meta).unwrap()
+    };
+    let positions = vec![nalgebra::Vector3::new(0.0, 0.0, 1.0); 4];
+    for k in 0..2 {
+        let frame = fissure::output::BodyFrame {
+            name: "b",
+            fields: vec![("position", fissure::output::FieldData::Vector(&positions))],
+        };
+        writer.write_frame(k as f64, k, &[frame]).unwrap();
+    }
+    let before = std::fs::read(&out).unwrap();
+    let xmf_before = std::fs::read(out.with_extension("xmf")).unwrap();
+
+    for extra in [&[][..], &["--force"][..]] {
+        let o = run(&scen, &out, extra);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains("another process has it open"), "{}", stderr(&o));
+        assert_eq!(std::fs::read(&out).unwrap(), before, "the second run changed the first's file");
+        assert_eq!(std::fs::read(out.with_extension("xmf")).unwrap(), xmf_before);
+    }
+    writer.finish(fissure::output::RunStatus::Complete).unwrap();
+    let info = fissure(&[Path::new("info"), &out]);
+    assert!(info.status.success(), "{}", stderr(&info));
+    assert!(String::from_utf8_lossy(&info.stdout).contains("frames: 2"));
+    // once the first is done, the output is free again
+    let o = run(&scen, &out, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
