@@ -169,3 +169,156 @@ fn a_second_run_leaves_the_output_of_a_running_one_intact() {
     let o = run(&scen, &out, &[]);
     assert!(o.status.success(), "{}", stderr(&o));
 }
+
+/// Frames every millisecond for 0.3 s, two bodies and a probe: many small writes, as the kill and
+/// full-disk tests want.
+const BUSY: &str = r#"[simulation]
+end_time = 0.3
+output_interval = 0.001
+gravity = [0.0, 0.0, -9.81]
+
+[[material]]
+name = "m"
+density = 1000.0
+
+[[body]]
+name = "b"
+kind = "particles"
+material = "m"
+spacing = 0.05
+shape = { type = "box", min = [0.0, 0.0, 0.0], max = [0.3, 0.3, 0.3] }
+
+[[body]]
+name = "c"
+kind = "particles"
+material = "m"
+spacing = 0.1
+shape = { type = "box", min = [1.0, 0.0, 0.0], max = [1.3, 0.3, 0.3] }
+
+[[probe]]
+name = "p"
+body = "b"
+kind = "particle"
+index = 0
+quantity = "velocity.z"
+"#;
+
+fn h5py_available() -> bool {
+    Command::new("python3").args(["-c", "import h5py"]).output().is_ok_and(|o| o.status.success())
+}
+
+/// Reads every dataset and attribute of `path` with h5py in a child process (a reader that crashes on a
+/// corrupt file takes only the child with it). `Ok(())` when h5py is not installed.
+fn h5py_reads_everything(path: &Path) -> Result<(), String> {
+    if !h5py_available() {
+        return Ok(());
+    }
+    let script = "import h5py, sys\n\
+                  f = h5py.File(sys.argv[1], 'r', locking=False)\n\
+                  dict(f.attrs)\n\
+                  def visit(name, o):\n    dict(o.attrs)\n    o[()] if isinstance(o, h5py.Dataset) else None\n\
+                  f.visititems(visit)\n";
+    let o = Command::new("python3").args(["-c", script]).arg(path).output().unwrap();
+    if o.status.success() {
+        Ok(())
+    } else {
+        Err(format!("h5py on {}: {:?}: {}", path.display(), o.status, stderr(&o)))
+    }
+}
+
+/// `fissure run` with its output files limited to `blocks` × 512 bytes (`ulimit -f`, SIGXFSZ ignored):
+/// a full disk without privileges.
+fn run_with_size_limit(scenario: &Path, out: &Path, blocks: u64) -> Output {
+    let cmd = format!("trap '' XFSZ; ulimit -f {blocks}; exec \"$0\" run \"$1\" -o \"$2\" -q");
+    Command::new("sh").args(["-c", &cmd, env!("CARGO_BIN_EXE_fissure")]).arg(scenario).arg(out).output().unwrap()
+}
+
+/// Issue #18 item 4: a full disk segfaulted the run (a dataset whose write failed on close left HDF5 a
+/// dataset id without a dataset; the next flush crashed), the file left "running". Now the space of each
+/// frame is reserved before it is written: the run ends with a message, the file is marked failed, and
+/// every earlier frame reads.
+#[test]
+fn a_full_disk_ends_the_run_with_a_message_and_keeps_earlier_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let scen = dir.path().join("busy.toml");
+    std::fs::write(&scen, BUSY).unwrap();
+    for blocks in [200, 400, 800, 1200, 2000] {
+        let out = dir.path().join(format!("full{blocks}.h5"));
+        let o = run_with_size_limit(&scen, &out, blocks);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "limit {blocks}: {:?} {err}", o.status);
+        assert!(err.contains("File too large") || err.contains("No space"), "limit {blocks}: {err}");
+        let info = fissure(&[Path::new("info"), &out]);
+        let text = String::from_utf8_lossy(&info.stdout);
+        if err.contains("marked failed") {
+            assert!(info.status.success(), "limit {blocks}: {}", stderr(&info));
+            assert!(text.contains("(status: failed)"), "limit {blocks}: {text}");
+            assert!(text.contains("frames: "), "{text}");
+            h5py_reads_everything(&out).unwrap();
+        } else {
+            // the limit is below what the file's creation reserves: it could not start
+            assert!(err.contains("cannot reserve"), "limit {blocks}: {err}");
+        }
+        let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".tmp"))
+            .collect();
+        assert!(leftovers.is_empty(), "{leftovers:?}");
+    }
+}
+
+/// Kills `kills` runs of the busy scene at random instants (SIGKILL) and checks that every file left
+/// behind opens with `fissure info` and reads whole with h5py (issue #18 item 5: one file in 134 had a
+/// `/frames` that crashed both). A run killed before its first flush leaves no HDF5 file to read.
+fn killed_runs_stay_readable(kills: usize) {
+    use rand::{Rng, SeedableRng};
+    let seed: u64 = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as u64;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let dir = tempfile::tempdir().unwrap();
+    let scen = dir.path().join("busy.toml");
+    std::fs::write(&scen, BUSY).unwrap();
+    // how long a whole run takes here
+    let t0 = std::time::Instant::now();
+    assert!(run(&scen, &dir.path().join("whole.h5"), &[]).status.success());
+    let whole = t0.elapsed();
+    let mut read = 0;
+    for k in 0..kills {
+        let out = dir.path().join(format!("killed{k}.h5"));
+        let mut child = Command::new(env!("CARGO_BIN_EXE_fissure"))
+            .arg("run")
+            .arg(&scen)
+            .arg("-o")
+            .arg(&out)
+            .arg("-q")
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(whole.mul_f64(rng.random_range(0.0..1.0)));
+        let _ = child.kill();
+        let _ = child.wait();
+        let head = std::fs::read(&out).map(|b| b.len()).unwrap_or(0);
+        let info = fissure(&[Path::new("info"), &out]);
+        let why = format!("kill {k} (seed {seed}): {:?} {}", info.status, stderr(&info));
+        assert!(info.status.code().is_some(), "fissure info crashed: {why}");
+        if head > 0 && info.status.success() {
+            read += 1;
+        } else {
+            assert!(stderr(&info).contains("cannot open HDF5 file"), "{why}");
+        }
+        h5py_reads_everything(&out).or_else(|e| if info.status.success() { Err(e) } else { Ok(()) }).unwrap();
+    }
+    eprintln!("{read} of {kills} killed runs had started their file; all readable (seed {seed})");
+}
+
+#[test]
+fn killed_runs_stay_readable_fast() {
+    killed_runs_stay_readable(5);
+}
+
+#[test]
+#[ignore = "kills 40 runs (~30 s): cargo test --release --test output_safety -- --ignored"]
+fn killed_runs_stay_readable_40() {
+    killed_runs_stay_readable(40);
+}

@@ -68,6 +68,8 @@ pub struct OutputWriter {
     frame_count: usize,
     xdmf: XdmfDoc,
     finished: bool,
+    /// Set by a write that HDF5 failed: later writes are refused (see `check_writable`).
+    broken: Option<String>,
     /// The output's lock; declared last, so that it is released after the file is closed.
     _target: Target,
 }
@@ -88,11 +90,7 @@ impl OutputWriter {
         let path = target.path().to_path_buf();
         let path = path.as_path();
         let xdmf = XdmfDoc::new(path)?;
-        // the claim holds the file's lock; HDF5's own would conflict with it
-        let file = File::with_options()
-            .with_fapl(|fapl| fapl.file_locking(cfg!(not(unix))))
-            .create(path)
-            .ctx(path, || "cannot create HDF5 file")?;
+        let file = create_file(path)?;
         let frames = file.create_group("frames").ctx(path, || "cannot create /frames")?;
         let series_group = file.create_group("series").ctx(path, || "cannot create /series")?;
         let mut writer = Self {
@@ -104,12 +102,33 @@ impl OutputWriter {
             frame_count: 0,
             xdmf,
             finished: false,
+            broken: None,
             _target: target,
         };
+        writer.reserve(META_BYTES + meta.scenario_text.len() as u64)?;
         writer.write_meta(meta)?;
         writer.flush()?;
         writer.xdmf.write()?;
         Ok(writer)
+    }
+
+    /// Reserves the blocks of `bytes` more than HDF5 has allocated so far, and [`FINISH_BYTES`] beyond
+    /// ([`Target::reserve`]): a full disk is met here, before anything is written, and leaves room to
+    /// record the failure. An HDF5 write that fails half-way is what this avoids.
+    fn reserve(&mut self, bytes: u64) -> Result<(), OutputError> {
+        let mut used: hdf5_sys::h5::hsize_t = 0;
+        let id = self.file.id();
+        // SAFETY: an open file id and a valid out-pointer; under hdf5-metno's global lock.
+        let rc = hdf5::sync::sync(|| unsafe { hdf5_sys::h5f::H5Fget_filesize(id, &mut used) });
+        if rc < 0 {
+            return Err(self.invalid("cannot read the size of the HDF5 file".into()));
+        }
+        let want = used.saturating_add(bytes).saturating_add(FINISH_BYTES);
+        self._target.reserve(want).map_err(|source| OutputError::Io {
+            path: self.path.clone(),
+            what: format!("cannot reserve {} kB for the next write (disk full?)", (want - used).div_ceil(1024)),
+            source,
+        })
     }
 
     /// Path of the HDF5 file.
@@ -136,11 +155,14 @@ impl OutputWriter {
     /// field whose length differs from the number of positions.
     pub fn write_frame(&mut self, time: f64, step: u64, bodies: &[BodyFrame]) -> Result<(), OutputError> {
         self.check_frame(time, bodies)?;
+        self.check_writable()?;
+        self.reserve(frame_bytes(bodies))?;
         let index = self.frame_count;
         let name = frame_group_name(index);
         if let Err(err) = self.write_frame_group(&name, time, step, bodies) {
             // Best effort: leave no half-written frame behind.
             let _ = self.frames.unlink(&name);
+            self.broken = Some(err.to_string());
             return Err(err);
         }
         self.frame_count += 1;
@@ -190,6 +212,12 @@ impl OutputWriter {
             );
         }
         let (rows, columns) = (series.rows, series.columns);
+        self.check_writable()?;
+        if rows % SERIES_CHUNK_ROWS == 0 {
+            // a new chunk starts
+            self.reserve((SERIES_CHUNK_ROWS * columns * 8) as u64 + 16 * 1024)?;
+        }
+        let Some(series) = self.series.get_mut(name) else { unreachable!("checked above") };
         let path = &self.path;
         series.dataset.resize((rows + 1, columns)).ctx(path, || format!("cannot grow series {name:?}"))?;
         series
@@ -198,6 +226,15 @@ impl OutputWriter {
             .ctx(path, || format!("cannot write row {rows} of series {name:?}"))?;
         series.rows += 1;
         Ok(())
+    }
+
+    /// After a write that HDF5 failed half-way (a full disk the reservation did not foresee), nothing more
+    /// is written but the failure record of [`finish`](Self::finish).
+    fn check_writable(&self) -> Result<(), OutputError> {
+        match &self.broken {
+            Some(e) => Err(self.invalid(format!("no more writes after a failed one ({e})"))),
+            None => Ok(()),
+        }
     }
 
     /// Sets (or replaces) the string root attribute `key`.
@@ -214,13 +251,19 @@ impl OutputWriter {
 
     /// Flushes all written data and metadata to disk (`H5Fflush`).
     pub fn flush(&mut self) -> Result<(), OutputError> {
-        self.file.flush().ctx(&self.path, || "cannot flush HDF5 file")
+        let r = self.file.flush().ctx(&self.path, || "cannot flush HDF5 file");
+        if let Err(e) = &r {
+            self.broken.get_or_insert_with(|| e.to_string());
+        }
+        r
     }
 
     /// Records how the run ended (`status`, `complete`, `end_time`, and
     /// `error` for a failure) and flushes the file.
     pub fn finish(mut self, status: RunStatus) -> Result<(), OutputError> {
         let end_time = iso8601_utc(SystemTime::now());
+        // the room FINISH_BYTES kept for this is used now (a failure here is the disk's last word)
+        self.broken = None;
         match &status {
             RunStatus::Complete => self.put_status("complete", 1)?,
             RunStatus::Failed(message) => {
@@ -358,6 +401,57 @@ impl Drop for OutputWriter {
             let _ = self.file.flush();
         }
     }
+}
+
+/// Bytes kept free beyond every write, for [`OutputWriter::finish`] to record a failure on a full disk.
+const FINISH_BYTES: u64 = 256 * 1024;
+
+/// An upper bound of what the root attributes take beside the scenario text.
+const META_BYTES: u64 = 64 * 1024;
+
+/// An upper bound of the bytes one frame adds to the file: the raw data and a generous 4 kB of metadata per
+/// dataset and group (object headers, links, heap and B-tree growth).
+fn frame_bytes(bodies: &[BodyFrame]) -> u64 {
+    let mut bytes = 16 * 1024;
+    for body in bodies {
+        bytes += 4096;
+        for (_, data) in &body.fields {
+            let per = match data {
+                FieldData::Vector(_) => 24,
+                _ => 8,
+            };
+            bytes += 4096 + (per * data.len()) as u64;
+        }
+    }
+    bytes
+}
+
+/// Creates the HDF5 file at `path` (truncating it), set up so that every flushed frame survives a writer
+/// killed at any instant or a failed write:
+///
+/// * the metadata cache never evicts, so metadata reaches the file only in `H5Fflush`, never half-way
+///   between two flushes;
+/// * freed file space is never reused (file space strategy "none"): what the last flush's metadata points to
+///   is never overwritten by later raw data (a group's heap that grows moves and frees its old block);
+/// * no sieve buffer: raw data is written by the call that writes it, so a write error surfaces there and
+///   not when the dataset is closed (HDF5 then keeps a dataset id without its dataset, and the next flush
+///   crashes in `H5D__flush_all_cb`);
+/// * HDF5's file locking off: the claim ([`Target`]) holds the file's lock, and HDF5's would conflict.
+fn create_file(path: &Path) -> Result<File, OutputError> {
+    use hdf5::plist::file_access::{CacheDecreaseMode, CacheIncreaseMode, FlashIncreaseMode, MetadataCacheConfig};
+    use hdf5::plist::file_create::FileSpaceStrategy;
+    let mdc = MetadataCacheConfig {
+        evictions_enabled: false,
+        incr_mode: CacheIncreaseMode::Off,
+        flash_incr_mode: FlashIncreaseMode::Off,
+        decr_mode: CacheDecreaseMode::Off,
+        ..MetadataCacheConfig::default()
+    };
+    File::with_options()
+        .with_fapl(|fapl| fapl.file_locking(cfg!(not(unix))).sieve_buf_size(0).mdc_config(&mdc))
+        .with_fcpl(|fcpl| fcpl.file_space_strategy(FileSpaceStrategy::None))
+        .create(path)
+        .ctx(path, || "cannot create HDF5 file")
 }
 
 /// Writes one field as a new dataset of `group`.

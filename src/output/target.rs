@@ -119,6 +119,38 @@ impl Target {
     pub fn path(&self) -> &Path {
         &self.path
     }
+
+    /// Makes sure the file's blocks reach at least `len` bytes (`posix_fallocate`), so that HDF5's writes
+    /// below `len` cannot fail for want of space: a full disk (or the size limit) is met here, before a
+    /// frame is started, and not in the middle of HDF5's writes. HDF5 accepts a file longer than its
+    /// allocation and trims it when it flushes or closes.
+    pub(crate) fn reserve(&self, len: u64) -> std::io::Result<()> {
+        let have = self._lock.metadata()?.len();
+        if have >= len {
+            return Ok(());
+        }
+        allocate(&self._lock, have, len - have)
+    }
+}
+
+#[cfg(unix)]
+fn allocate(file: &fs::File, offset: u64, len: u64) -> std::io::Result<()> {
+    use std::os::unix::io::AsRawFd;
+    let (Ok(offset), Ok(len)) = (libc::off_t::try_from(offset), libc::off_t::try_from(len)) else {
+        return Err(std::io::Error::from_raw_os_error(libc::EFBIG));
+    };
+    // SAFETY: posix_fallocate on a descriptor borrowed open; it touches no memory of ours.
+    match unsafe { libc::posix_fallocate(file.as_raw_fd(), offset, len) } {
+        0 => Ok(()),
+        // file systems without fallocate: nothing to reserve with
+        libc::EOPNOTSUPP | libc::EINVAL => Ok(()),
+        e => Err(std::io::Error::from_raw_os_error(e)),
+    }
+}
+
+#[cfg(not(unix))]
+fn allocate(_file: &fs::File, _offset: u64, _len: u64) -> std::io::Result<()> {
+    Ok(())
 }
 
 fn refused(path: &Path, what: impl Into<String>) -> OutputError {

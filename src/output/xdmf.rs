@@ -73,7 +73,11 @@ impl XdmfDoc {
     /// Rewrites the whole sidecar atomically (temporary file + rename).
     pub(crate) fn write(&self) -> Result<(), OutputError> {
         let text = self.render();
-        fs::write(&self.tmp_path, text).ctx(&self.tmp_path, || "cannot write XDMF sidecar")?;
+        if let Err(e) = fs::write(&self.tmp_path, text) {
+            // a full disk: leave no partial temporary behind (the previous sidecar stays in place)
+            let _ = fs::remove_file(&self.tmp_path);
+            return Err(e).ctx(&self.tmp_path, || "cannot write XDMF sidecar");
+        }
         fs::rename(&self.tmp_path, &self.path)
             .ctx(&self.path, || format!("cannot move {} into place", self.tmp_path.display()))
     }
