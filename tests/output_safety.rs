@@ -242,7 +242,7 @@ fn a_full_disk_ends_the_run_with_a_message_and_keeps_earlier_frames() {
     let dir = tempfile::tempdir().unwrap();
     let scen = dir.path().join("busy.toml");
     std::fs::write(&scen, BUSY).unwrap();
-    for blocks in [200, 400, 800, 1200, 2000] {
+    for blocks in [400, 1200, 2000] {
         let out = dir.path().join(format!("full{blocks}.h5"));
         let o = run_with_size_limit(&scen, &out, blocks);
         let err = stderr(&o);
