@@ -398,6 +398,7 @@ fn plasticity_on_a_fluid_material_is_refused() {
     let (msg, _, _, key) = first_error(&text, "plasticity on a fluid");
     assert_eq!(key, "material[0].plasticity", "{msg}");
     assert!(msg.contains("applies to shells only"), "{msg}");
+}
 
 /// Issue #18 item 3: names that cannot be HDF5 link names were refused by the output writer only once the
 /// run had truncated the result file; they are scenario errors now, located at the name.

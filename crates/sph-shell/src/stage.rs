@@ -63,6 +63,8 @@ struct Flux {
     plastic_strain: f64,
     /// Largest principal curvature of the current surface here.
     curvature: f64,
+    /// max(λ_max, 1/λ_min) of the principal in-plane stretches here (1 when undeformed).
+    stretch_factor: f64,
 }
 
 /// Nodal MLS interpolation at the particles, for the hourglass control: particle i's Φ_j(X_i), the
@@ -111,6 +113,9 @@ pub struct ShellStage {
     curvature: f64,
     /// The same on the current surface, at the last evaluation.
     current_curvature: f64,
+    /// The largest in-plane stretch factor over the stress points at the last evaluation (see
+    /// [`stretch_factor`]).
+    stretch_factor: f64,
 }
 
 impl std::fmt::Debug for ShellStage {
@@ -270,6 +275,7 @@ impl ShellStage {
             orthonormality: 0.0,
             curvature,
             current_curvature: curvature,
+            stretch_factor: 1.0,
         })
     }
 
@@ -334,6 +340,7 @@ impl ShellStage {
         }
         // max is order independent: deterministic whatever the thread count
         self.current_curvature = flux.par_iter().map(|f| f.curvature).reduce(|| 0.0, f64::max);
+        self.stretch_factor = flux.par_iter().map(|f| f.stretch_factor).reduce(|| 1.0, f64::max);
         self.dissipated += dt * reduce::sum(flux.len(), |p| flux[p].power);
     }
 
@@ -372,6 +379,7 @@ impl ShellStage {
                     stretch: response.thickness_stretch,
                     plastic_strain: response.plastic_strain,
                     curvature: largest_curvature(&r.lambda, &k.a, &k.da),
+                    stretch_factor: stretch_factor(&strain.membrane),
                 };
             },
         );
@@ -488,6 +496,18 @@ impl ShellStage {
     }
 }
 
+/// max(λ₁, λ₂, 1/λ₁, 1/λ₂) for the principal in-plane stretches λ of the Green–Lagrange membrane strain ε
+/// (λ² the eigenvalues of C = I + 2ε). The step limits divide by it: stretched by λ, the transverse shear
+/// γ_α = a_α·d turns λ times faster with the director, so the shear–rotation frequency grows as λ; the
+/// membrane waves of the Green–Lagrange law stiffen as λ in tension and those of the logarithmic (plastic)
+/// laws as 1/λ in compression.
+fn stretch_factor(e: &Matrix2<f64>) -> f64 {
+    let (tr, d) = (e[(0, 0)] + e[(1, 1)], e[(0, 0)] - e[(1, 1)]);
+    let r = (d * d + 4.0 * e[(0, 1)] * e[(1, 0)]).max(0.0).sqrt();
+    let (lo, hi) = ((1.0 + tr - r).max(1e-12).sqrt(), (1.0 + tr + r).max(1e-12).sqrt());
+    hi.max(1.0 / lo)
+}
+
 /// A_p × (P₁, P₂, q, R₁, R₂) from orthonormal resultants, at kinematics `k` (`lambda` = Λ takes them back to
 /// covariant components of the ξ chart; §6).
 fn fluxes(k: &Kin, lambda: &Matrix2<f64>, res: &Resultants, w: f64) -> [Vec3; 5] {
@@ -541,10 +561,13 @@ impl Stage for ShellStage {
         } else {
             f64::INFINITY
         };
+        // large in-plane stretches stiffen the waves the limits measure (see `stretch_factor`); below 2 % the
+        // Courant margin covers it, and small-strain runs keep their step
+        let s = if self.stretch_factor > 1.02 { self.stretch_factor } else { 1.0 };
         let name = &world.bodies[self.body].name;
         let limits = [
-            (membrane, "shell membrane"),
-            (rotation, "shell rotation (shear)"),
+            (membrane / s, "shell membrane"),
+            (rotation / s, "shell rotation (shear)"),
             (curved, "shell membrane through curvature (relaxation masses)"),
         ];
         let (dt, what) = limits.into_iter().min_by(|a, b| a.0.total_cmp(&b.0)).expect("three limits");

@@ -17,6 +17,9 @@ use nalgebra::{Matrix2, Vector2, Vector3};
 const NAMES: [&str; 7] = ["ep11", "ep22", "ep12", "kp11", "kp22", "kp12", "p"];
 
 /// A symmetric tensor from (11, 22, 12).
+/// How far from the ridge Q_tm = 0 a corner return may stop, relative to (σy/σy0)².
+const CORNER_TOL: f64 = 1e-11;
+
 pub(crate) fn sym(v: &[f64]) -> Matrix2<f64> {
     Matrix2::new(v[0], v[2], v[2], v[1])
 }
@@ -75,7 +78,8 @@ impl Ilyushin {
     fn project(&self, trial: &Section, sigma: f64, ys: &YieldStress) -> (f64, Section) {
         let c = sigma / (2.0 * 3f64.sqrt());
         let lam = 3.0 * self.alpha * self.alpha;
-        let k: Vec<f64> = (0..3).map(|i| MISES[i] * self.elastic.modes()[i]).collect();
+        let modes = self.elastic.modes();
+        let k: [f64; 3] = std::array::from_fn(|i| MISES[i] * modes[i]);
         let solve = |mu: f64| {
             let mut out = [Vector2::zeros(); 3];
             let (mut phi, mut dphi) = (0.0, 0.0);
@@ -110,6 +114,7 @@ impl Ilyushin {
     /// f ≤ 0, the intersection of both branches' domains); else the corner Q_tm = 0, where the flow is a
     /// non-negative mix σ ∈ (−1, 1) of both branches, found by the Illinois method on Q_tm(σ) = 0.
     fn return_map(&self, trial: &Section, ys: &YieldStress) -> (f64, Section) {
+        // |f − (Q_t + Q_m + σ Q_tm/√3 − 1)| ≤ 2|Q_tm|/√3 at the corner: this keeps |f| ≤ 1.2·10⁻¹¹
         let r2 = (ys.a / self.plasticity.yield_stress).powi(2);
         let s0 = if Self::coupling(trial) >= 0.0 { 1.0 } else { -1.0 };
         for sigma in [s0, -s0] {
@@ -125,7 +130,7 @@ impl Ilyushin {
         let mut best = self.project(trial, sigma, ys);
         for it in 0..100 {
             let q = Self::coupling(&best.1);
-            if q.abs() <= 1e-13 * r2 || hi - lo < 1e-15 {
+            if q.abs() <= CORNER_TOL * r2 || hi - lo < 1e-14 {
                 break;
             }
             if q > 0.0 {
