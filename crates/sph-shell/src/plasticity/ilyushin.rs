@@ -16,10 +16,10 @@ use nalgebra::{Matrix2, Vector2, Vector3};
 /// History columns: plastic log membrane strain, plastic curvature (11, 22, 12 tensor components) and p.
 const NAMES: [&str; 7] = ["ep11", "ep22", "ep12", "kp11", "kp22", "kp12", "p"];
 
-/// A symmetric tensor from (11, 22, 12).
 /// How far from the ridge Q_tm = 0 a corner return may stop, relative to (σy/σy0)².
 const CORNER_TOL: f64 = 1e-11;
 
+/// A symmetric tensor from (11, 22, 12).
 pub(crate) fn sym(v: &[f64]) -> Matrix2<f64> {
     Matrix2::new(v[0], v[2], v[2], v[1])
 }
@@ -123,11 +123,18 @@ impl Ilyushin {
                 return (mu, y);
             }
         }
-        // Q_tm(σ = 1) < 0 < Q_tm(σ = −1): Illinois regula falsi, first point σ = 0 (pure membrane or pure
-        // bending trials land there at once)
+        // Q_tm(σ = 1) < 0 < Q_tm(σ = −1): the corner. Newton on (μ, c) from the uncoupled projection
+        // (c = 0, where pure membrane or pure bending trials land at once); Illinois on σ if it fails
+        let start = self.project(trial, 0.0, ys);
+        if Self::coupling(&start.1).abs() <= CORNER_TOL * r2 {
+            return start;
+        }
+        if let Some(found) = self.corner_newton(trial, ys, start.0) {
+            return found;
+        }
         let (mut lo, mut hi, mut qlo, mut qhi) = (-1.0, 1.0, f64::NAN, f64::NAN);
         let mut sigma = 0.0;
-        let mut best = self.project(trial, sigma, ys);
+        let mut best = start;
         for it in 0..100 {
             let q = Self::coupling(&best.1);
             if q.abs() <= CORNER_TOL * r2 || hi - lo < 1e-14 {
@@ -151,6 +158,49 @@ impl Ilyushin {
             best = self.project(trial, sigma, ys);
         }
         best
+    }
+    /// The corner return by Newton on (μ, c), c = σ/(2√3): y(μ, c) = (I + μ K A_c)⁻¹ y_tr on the surface
+    /// Q_t + Q_m = (σy(μ)/σy0)² with Q_tm = 0. `None` when it leaves |c| ≤ 1/(2√3), μ ≥ 0 or does not
+    /// converge in 30 steps.
+    fn corner_newton(&self, trial: &Section, ys: &YieldStress, mu0: f64) -> Option<(f64, Section)> {
+        let lam = 3.0 * self.alpha * self.alpha;
+        let modes = self.elastic.modes();
+        let k: [f64; 3] = std::array::from_fn(|i| MISES[i] * modes[i]);
+        let scaled = YieldStress { a: ys.a / self.plasticity.yield_stress, b: ys.b };
+        let cmax = 0.5 / 3f64.sqrt();
+        let (mut mu, mut c) = (mu0, 0.0);
+        for _ in 0..30 {
+            let (r, dr) = scaled.at(mu);
+            let (mut r1, mut r2, mut j) = (-r * r, 0.0, Matrix2::zeros());
+            j[(0, 0)] = -2.0 * r * dr;
+            let mut out = [Vector2::zeros(); 3];
+            for i in 0..3 {
+                let kab = Matrix2::new(1.0, c, lam * c, lam) * k[i];
+                let inv = (Matrix2::identity() + kab * mu).try_inverse()?;
+                let y = inv * trial[i];
+                let dmu = -(inv * (kab * y));
+                let dc = -(inv * (Matrix2::new(0.0, 1.0, lam, 0.0) * y * (mu * k[i])));
+                let w = MISES[i];
+                r1 += w * y.norm_squared();
+                r2 += w * y[0] * y[1];
+                j[(0, 0)] += 2.0 * w * y.dot(&dmu);
+                j[(0, 1)] += 2.0 * w * y.dot(&dc);
+                j[(1, 0)] += w * (dmu[0] * y[1] + y[0] * dmu[1]);
+                j[(1, 1)] += w * (dc[0] * y[1] + y[0] * dc[1]);
+                out[i] = y;
+            }
+            let r2sq = r * r;
+            if r1.abs() <= 1e-13 * r2sq && r2.abs() <= CORNER_TOL * r2sq {
+                return Some((mu, out));
+            }
+            let step = j.try_inverse()? * Vector2::new(r1, r2);
+            mu -= step[0];
+            c -= step[1];
+            if !(mu >= 0.0 && c.abs() <= cmax && mu.is_finite()) {
+                return None;
+            }
+        }
+        None
     }
     /// Trial Kirchhoff resultants, yield stress and the elastic / returned state at one point.
     fn state(&self, input: &PointInput<'_>, committed: &[f64]) -> (LogStrain, Returned, bool) {
