@@ -92,3 +92,47 @@ fn a_strip_stretched_to_thirty_percent_flows_at_the_yield_stress_and_thins_isoch
         assert!((pmax / stretch.ln() - 1.0).abs() < 0.02, "{model}: p = {pmax}");
     }
 }
+
+/// The 16 MPa clamped plate (`scenarios/shell_plate_16MPa.toml`) at a/10 with `model`: the centre's
+/// displacement at 3 ms and the run's summary.
+fn coarse_plate(model: &str) -> (f64, fissure::run::RunSummary) {
+    let text = std::fs::read_to_string(repo_path("scenarios/shell_plate_16MPa.toml"))
+        .unwrap()
+        .replace("model = \"ilyushin\"", &format!("model = \"{model}\""))
+        .replace("spacing = 0.05", "spacing = 0.1")
+        .replace("index = 220", "index = 60");
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = scene(&text);
+    let summary = run(&mut s, dir.path(), "plate", None);
+    let b = &s.world.bodies[0];
+    let d = b.get::<sph_shell::ShellData>().unwrap();
+    let centre = (0..b.particles.len())
+        .find(|&i| (d.initial_position[i] - sph_core::Vec3::new(0.5, 0.5, 0.0)).norm() < 1e-9)
+        .unwrap();
+    (-d.displacement[centre].z, summary)
+}
+
+#[test]
+fn the_16_mpa_plate_coarse_balances_its_energy_and_stays_below_free_flight() {
+    // measured at a/10 (121 particles): w_c = 0.8790 m (Ilyushin), 0.8742 m (layered, 5 points); balance
+    // 2.6e-6 of the external work; viscous dissipation 0.2 % of the plastic work
+    let free_flight = 16e6 * 0.003f64.powi(2) / (2.0 * 7800.0 * 0.01);
+    let mut w = Vec::new();
+    for model in ["ilyushin", "layered"] {
+        let (wc, summary) = coarse_plate(model);
+        let balance = summary.balance_error.abs() / summary.energies.external_work;
+        let monitor = |name: &str| summary.monitors.iter().find(|(n, _)| n == name).unwrap().1;
+        let (plastic, viscous) = (monitor("shell:plate:plastic_work"), monitor("shell:plate:viscous_dissipation"));
+        eprintln!("{model}: w_c {wc:.4} m (free flight {free_flight:.4}), balance {balance:.2e}, plastic work {plastic:.3e} J, viscous {viscous:.3e} J");
+        // the bound: the balance closes to 1 %
+        assert!(balance < 0.01, "{model}: balance {balance:e}");
+        // the centre's normal stays vertical by symmetry and the mass per initial area is fixed: the
+        // membrane forces can only hold it back
+        assert!(wc > 0.0 && wc < free_flight, "{model}: w_c {wc}");
+        // the viscosity is off where the plate flows: it must not be a share of the dissipation
+        assert!(viscous < 0.01 * plastic, "{model}: viscous {viscous:e} vs plastic {plastic:e}");
+        w.push(wc);
+    }
+    // membrane-dominated: both models reduce to plane-stress J2 of the membrane resultant
+    assert!((w[0] / w[1] - 1.0).abs() < 0.02, "Ilyushin {} vs layered {}", w[0], w[1]);
+}
