@@ -413,11 +413,14 @@ def plastic_maps(h5, path, times):
         plt.close(fig)
 
 
-def plastic_plate(quick, scenario="shell_plate_16MPa.toml", csv_name="clamped_plate_16MPa.csv", end=3e-3):
+def plastic_plate(quick, scenario="shell_plate_16MPa.toml", csv_name="clamped_plate_16MPa.csv", end=3e-3,
+                  ks=(20, 30, 40)):
     """Clamped plate under a follower pressure step, both plasticity models at several spacings: w_c(t) in a
     CSV (one column per run), plastic-strain maps of the finest run, error against the finest run of each model
     at the end time, energy balance and cost."""
-    ks = [10, 20] if quick else [20, 40, 80]
+    # 16 MPa: the step shrinks with the edge stretch (12 000 steps at a/40, 4 800 at a/20), so a/80 would take
+    # about half an hour per model on this machine
+    ks = [10, 20] if quick else list(ks)
     runs, rows = [], []
     for model in ("ilyushin", "layered"):
         for k in ks:
@@ -457,7 +460,7 @@ def plastic_plate(quick, scenario="shell_plate_16MPa.toml", csv_name="clamped_pl
 
 
 def plastic_plate_1mpa(quick):
-    return plastic_plate(quick, "shell_plate_1MPa.toml", "clamped_plate_1MPa.csv", 1e-2)
+    return plastic_plate(quick, "shell_plate_1MPa.toml", "clamped_plate_1MPa.csv", 1e-2, ks=(20, 40, 80))
 
 
 def plastic_viscosity(quick):

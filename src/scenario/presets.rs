@@ -27,6 +27,16 @@ pub struct ShellPreset {
     pub smoothing_ratio: Option<f64>,
 }
 
+/// The knobs a preset may set for plastic shell materials (when the material's table does not).
+#[derive(Clone, Debug, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlasticPreset {
+    /// `ilyushin` or `layered`.
+    pub model: Option<String>,
+    /// Points through the thickness of the layered model.
+    pub points: Option<usize>,
+}
+
 /// One preset.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -37,6 +47,8 @@ pub struct Preset {
     pub fluid: FluidPreset,
     #[serde(default)]
     pub shell: ShellPreset,
+    #[serde(default)]
+    pub plastic: PlasticPreset,
 }
 
 #[derive(Debug, Deserialize)]
@@ -96,6 +108,12 @@ mod tests {
             if let Some(r) = p.shell.smoothing_ratio {
                 assert!((0.9..=3.0).contains(&r), "{name}: smoothing_ratio {r}");
             }
+            if let Some(m) = &p.plastic.model {
+                assert!(["ilyushin", "layered"].contains(&m.as_str()), "{name}: plasticity model {m}");
+            }
+            if let Some(n) = p.plastic.points {
+                assert!((2..=15).contains(&n), "{name}: plasticity points {n}");
+            }
         }
         assert!(preset("best").is_none());
     }
@@ -106,6 +124,7 @@ mod tests {
             spacing_factor: 1.0,
             fluid: FluidPreset { courant: Some(0.3), ..Default::default() },
             shell: ShellPreset { courant: Some(0.25), ..Default::default() },
+            plastic: PlasticPreset::default(),
         };
         assert_eq!(p.courant(true, false), Some(0.3));
         assert_eq!(p.courant(false, true), Some(0.25));

@@ -210,7 +210,7 @@ impl<'s> Physics<'s> for Shell {
             c.err("shell bodies exist in 3-D scenes only", span(&bs.kind));
             return None;
         }
-        let preset = cx.settings.preset().map(|p| &p.shell);
+        let preset = cx.settings.preset();
         let p = params::params(c, b, material.spec, density, preset);
         let budget = cx.settings.max_particles.saturating_sub(cx.total);
         let mesh = mesh::mesh(c, &bs.shape, spacing, budget);

@@ -2,7 +2,7 @@
 
 use super::{ShellDefaults, ShellMaterialDefaults, ShellSpec, Static};
 use crate::scenario::check::{span, Checker};
-use crate::scenario::presets::ShellPreset;
+use crate::scenario::presets::Preset;
 use crate::scenario::schema::{BodySpec, MaterialSpec, Spanned};
 use sph_shell::shell::{Relaxation, RotaryInertia, ShellMaterial, ShellParams};
 
@@ -12,7 +12,7 @@ pub(super) fn params(
     b: &Spanned<BodySpec>,
     m: &MaterialSpec,
     density: f64,
-    preset: Option<&ShellPreset>,
+    preset: Option<&Preset>,
 ) -> Option<(ShellParams, Option<Static>)> {
     let bs = b.get_ref();
     let Some(shell) = &bs.shell.shell else {
@@ -38,14 +38,15 @@ pub(super) fn params(
     let poisson = c.number(&m.shell.poisson, md.poisson, 0.0, 0.499, "poisson");
     let kappa = c.number(&m.shell.shear_factor, md.shear_factor, 1e-3, 1.0, "shear_factor");
     let thickness = c.positive(&ss.thickness, "thickness");
-    let ratio = preset.and_then(|p| p.smoothing_ratio).unwrap_or(d.smoothing_ratio);
+    let ratio = preset.and_then(|p| p.shell.smoothing_ratio).unwrap_or(d.smoothing_ratio);
     let ratio = c.number(&ss.smoothing_ratio, ratio, 0.9, 3.0, "smoothing_ratio");
     let alpha = c.number(&ss.alpha, d.alpha, 0.0, 10.0, "alpha");
     let beta = c.number(&ss.beta, d.beta, 0.0, 10.0, "beta");
     let stab = c.number(&ss.shear_stabilisation, d.shear_stabilisation, 0.0, 10.0, "shear_stabilisation");
     let hourglass = c.number(&ss.hourglass, d.hourglass, 0.0, 10.0, "hourglass");
     let inertia = rotary_inertia(c, ss);
-    let plasticity = m.shell.plasticity.as_ref().map(|p| super::plasticity::plasticity(c, p));
+    let plastic_preset = preset.map(|p| &p.plastic);
+    let plasticity = m.shell.plasticity.as_ref().map(|p| super::plasticity::plasticity(c, p, plastic_preset));
     let relaxation = relaxation(c, ss, &d)?;
     if let (Some(p), Some(Static::Newton { .. })) = (&m.shell.plasticity, &relaxation) {
         c.err_help(
@@ -68,7 +69,7 @@ pub(super) fn params(
     let mut p = ShellParams::new(material, thickness?);
     p.stress_points = match &ss.stress_points {
         Some(v) => *v.get_ref(),
-        None => preset.and_then(|p| p.stress_points).unwrap_or(d.stress_points),
+        None => preset.and_then(|p| p.shell.stress_points).unwrap_or(d.stress_points),
     };
     p.smoothing_ratio = ratio?;
     p.alpha = alpha?;

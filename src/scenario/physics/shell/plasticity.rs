@@ -3,6 +3,7 @@
 
 use crate::scenario::check::{span, Checker};
 use crate::scenario::keys::with_defaults;
+use crate::scenario::presets::PlasticPreset;
 use crate::scenario::schema::Spanned;
 use serde::{Deserialize, Serialize};
 use sph_shell::material::{CowperSymonds, PlasticModel, Plasticity};
@@ -46,11 +47,21 @@ impl Default for PlasticityDefaults {
     }
 }
 
-/// The checked plasticity of a material table (all errors reported at once).
-pub(super) fn plasticity(c: &mut Checker, spec: &Spanned<PlasticitySpec>) -> Option<Plasticity> {
+/// The checked plasticity of a material table (all errors reported at once); a `quality` preset's model and
+/// point count apply where the table gives none.
+pub(super) fn plasticity(
+    c: &mut Checker,
+    spec: &Spanned<PlasticitySpec>,
+    preset: Option<&PlasticPreset>,
+) -> Option<Plasticity> {
     let s = spec.get_ref();
-    let d = PlasticityDefaults::default();
+    let mut d = PlasticityDefaults::default();
+    if let Some(p) = preset {
+        d.model = p.model.clone().unwrap_or(d.model);
+        d.points = p.points.unwrap_or(d.points);
+    }
     let model = match &s.model {
+        None if d.model == "layered" => Some("layered"),
         None => Some("ilyushin"),
         Some(m) => c.one_of(m, &["ilyushin", "layered"], "plasticity model"),
     };
