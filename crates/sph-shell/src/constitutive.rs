@@ -82,6 +82,13 @@ pub trait ShellLaw: Send + Sync + std::fmt::Debug {
         false
     }
     fn evaluate(&self, input: &PointInput<'_>, committed: HistoryRef<'_>, trial: &mut [f64]) -> Response;
+    /// This law as the linear-elastic one, when it is: the stage then runs its own stress-point pass for it,
+    /// with [`LinearElastic`]'s arithmetic and the viscosity's inlined in place, operation for operation (a
+    /// test holds it to the generic pass through [`ShellLaw::evaluate`] to the bit), instead of calling
+    /// `evaluate` through the trait object and moving [`Response`] values. `None` for every other law.
+    fn as_linear_elastic(&self) -> Option<&LinearElastic> {
+        None
+    }
 }
 
 /// The committed history of one stress point, read-only.
@@ -191,6 +198,7 @@ impl LinearElastic {
         }
     }
     /// C m, in orthonormal components.
+    #[inline(always)]
     pub(crate) fn plane(&self, m: &Matrix2<f64>) -> Matrix2<f64> {
         let nu = self.poisson;
         Matrix2::new(
@@ -200,6 +208,12 @@ impl LinearElastic {
             m[(1, 1)] + nu * m[(0, 0)],
         ) * self.plane_modulus
     }
+    /// Ē, ν, h₀ and k G_s, for the stage's inlined elastic pass.
+    #[inline(always)]
+    pub(crate) fn moduli(&self) -> (f64, f64, f64, f64) {
+        (self.plane_modulus, self.poisson, self.thickness, self.shear_stiffness)
+    }
+    #[inline(always)]
     pub(crate) fn bending_factor(&self) -> f64 {
         let h0 = self.thickness;
         h0 * h0 * h0 / 12.0
@@ -207,6 +221,7 @@ impl LinearElastic {
 }
 
 impl ShellLaw for LinearElastic {
+    #[inline(always)]
     fn evaluate(&self, input: &PointInput<'_>, _committed: HistoryRef<'_>, _trial: &mut [f64]) -> Response {
         let (e, g, kap) = (&input.strain.membrane, &input.strain.shear, &input.strain.bending);
         let h0 = self.thickness;
@@ -222,6 +237,9 @@ impl ShellLaw for LinearElastic {
             plastic_strain: 0.0,
             yielding: false,
         }
+    }
+    fn as_linear_elastic(&self) -> Option<&LinearElastic> {
+        Some(self)
     }
 }
 
@@ -249,8 +267,14 @@ impl Viscosity {
             speed: params.material.membrane_speed(),
         })
     }
+    /// α, β, ℓ and c, for the stage's inlined elastic pass.
+    #[inline(always)]
+    pub(crate) fn coefficients(&self) -> (f64, f64, f64, f64) {
+        (self.alpha, self.beta, self.spacing, self.speed)
+    }
     /// The viscous resultants for strain rates `rate`, and their power per unit area (≥ 0). Without
     /// `membrane_bending` (a point that flows plastically) only the transverse shear term acts.
+    #[inline(always)]
     pub fn resultants(&self, rate: &Strains, membrane_bending: bool) -> (Resultants, f64) {
         let (de, dg, dk) = (&rate.membrane, &rate.shear, &rate.bending);
         let (ell, c) = (self.spacing, self.speed);

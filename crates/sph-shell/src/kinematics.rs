@@ -38,7 +38,7 @@ impl Kin {
         Kin { a: [Vec3::new(0.0, 0.0, 0.0); 2], d: Vec3::new(0.0, 0.0, 0.0), da: [Vec3::new(0.0, 0.0, 0.0); 2] };
 }
 
-fn sym(m: &[[f64; 2]; 2]) -> Matrix2<f64> {
+pub(crate) fn sym(m: &[[f64; 2]; 2]) -> Matrix2<f64> {
     Matrix2::new(m[0][0], m[0][1], m[1][0], m[1][1])
 }
 
@@ -79,6 +79,19 @@ pub(crate) fn strains(k: &Kin, r: &Reference) -> Strains {
 
 /// The exact time derivatives of [`strains`], from the particles' velocities `v` and director rates ω × d.
 pub(crate) fn strain_rates(es: &[Entry], v: &[Vec3], omega: &[Vec3], dir: &[Vec3], k: &Kin, r: &Reference) -> Strains {
+    let kr = rate_kinematics(es, v, omega, dir);
+    let l = r.lambda;
+    let to_orth = |m: Matrix2<f64>| l * m * l;
+    Strains {
+        membrane: to_orth(sym(&rate_membrane(&k.a, &kr.a))),
+        shear: l * Vector2::new(kr.a[0].dot(&k.d) + k.a[0].dot(&kr.d), kr.a[1].dot(&k.d) + k.a[1].dot(&kr.d)),
+        bending: to_orth(sym(&rate_bending(&k.a, &k.da, &kr.a, &kr.da))),
+    }
+}
+
+/// The rates of a_α, d and d_{,α}: Σ Φ_{j,α} v_j, Σ Φ_j ω_j × d_j, Σ Φ_{j,α} ω_j × d_j.
+#[inline(always)]
+pub(crate) fn rate_kinematics(es: &[Entry], v: &[Vec3], omega: &[Vec3], dir: &[Vec3]) -> Kin {
     let mut kr = Kin::ZERO;
     for en in es {
         let j = en.particle as usize;
@@ -90,13 +103,7 @@ pub(crate) fn strain_rates(es: &[Entry], v: &[Vec3], omega: &[Vec3], dir: &[Vec3
         kr.da[0] += dd * s.dphi[0];
         kr.da[1] += dd * s.dphi[1];
     }
-    let l = r.lambda;
-    let to_orth = |m: Matrix2<f64>| l * m * l;
-    Strains {
-        membrane: to_orth(sym(&rate_membrane(&k.a, &kr.a))),
-        shear: l * Vector2::new(kr.a[0].dot(&k.d) + k.a[0].dot(&kr.d), kr.a[1].dot(&k.d) + k.a[1].dot(&kr.d)),
-        bending: to_orth(sym(&rate_bending(&k.a, &k.da, &kr.a, &kr.da))),
-    }
+    kr
 }
 
 /// The largest principal curvature |b| of the surface with tangents `a` and director gradients `da`,
@@ -107,19 +114,19 @@ pub(crate) fn largest_curvature(lambda: &Matrix2<f64>, a: &[Vec3; 2], da: &[Vec3
     e[0].abs().max(e[1].abs())
 }
 
-fn strain_membrane(a: &[Vec3; 2]) -> [[f64; 2]; 2] {
+pub(crate) fn strain_membrane(a: &[Vec3; 2]) -> [[f64; 2]; 2] {
     let m = |i: usize, j: usize| 0.5 * a[i].dot(&a[j]);
     [[m(0, 0), m(0, 1)], [m(1, 0), m(1, 1)]]
 }
-fn strain_bending(a: &[Vec3; 2], da: &[Vec3; 2]) -> [[f64; 2]; 2] {
+pub(crate) fn strain_bending(a: &[Vec3; 2], da: &[Vec3; 2]) -> [[f64; 2]; 2] {
     let m = |i: usize, j: usize| 0.5 * (a[i].dot(&da[j]) + a[j].dot(&da[i]));
     [[m(0, 0), m(0, 1)], [m(1, 0), m(1, 1)]]
 }
-fn rate_membrane(a: &[Vec3; 2], ad: &[Vec3; 2]) -> [[f64; 2]; 2] {
+pub(crate) fn rate_membrane(a: &[Vec3; 2], ad: &[Vec3; 2]) -> [[f64; 2]; 2] {
     let m = |i: usize, j: usize| 0.5 * (ad[i].dot(&a[j]) + a[i].dot(&ad[j]));
     [[m(0, 0), m(0, 1)], [m(1, 0), m(1, 1)]]
 }
-fn rate_bending(a: &[Vec3; 2], da: &[Vec3; 2], ad: &[Vec3; 2], dad: &[Vec3; 2]) -> [[f64; 2]; 2] {
+pub(crate) fn rate_bending(a: &[Vec3; 2], da: &[Vec3; 2], ad: &[Vec3; 2], dad: &[Vec3; 2]) -> [[f64; 2]; 2] {
     let m = |i: usize, j: usize| 0.5 * (ad[i].dot(&da[j]) + a[i].dot(&dad[j]) + ad[j].dot(&da[i]) + a[j].dot(&dad[i]));
     [[m(0, 0), m(0, 1)], [m(1, 0), m(1, 1)]]
 }

@@ -35,13 +35,14 @@
 //! the stage's trial buffer.
 
 use crate::body::{ShellData, ShellError};
-use crate::constitutive::{PointHistory, PointInput, Resultants, ShellLaw, Viscosity};
+use crate::constitutive::{LinearElastic, PointHistory, PointInput, Resultants, ShellLaw, Viscosity};
 use crate::kinematics::{
-    interpolate, largest_curvature, orthonormalise, rodrigues, strain_rates, strains, Entry, Kin, Reference,
+    interpolate, largest_curvature, orthonormalise, rate_bending, rate_kinematics, rate_membrane, rodrigues,
+    strain_bending, strain_membrane, strain_rates, strains, sym, Entry, Kin, Reference,
 };
 use crate::material::ShellParams;
 use crate::shapes::{transpose, ShapeSearch};
-use nalgebra::Matrix2;
+use nalgebra::{Matrix2, Vector2};
 use rayon::prelude::*;
 use sph_core::particles::ParticleSet;
 use sph_core::stage::{Access, EnergyShare, Phase, SimError, Stage, StepCtx, StepLimit};
@@ -61,7 +62,7 @@ struct Flux {
     plastic_work: f64,
     stretch: f64,
     plastic_strain: f64,
-    /// Largest principal curvature of the current surface here.
+    /// Largest principal curvature of the current surface here (0 when not tracked).
     curvature: f64,
 }
 
@@ -109,7 +110,8 @@ pub struct ShellStage {
     orthonormality: f64,
     /// Largest principal curvature of the initial surface over the stress points, 1/m.
     curvature: f64,
-    /// The same on the current surface, at the last evaluation.
+    /// The same on the current surface, at the last evaluation; tracked only with relaxation masses, the one
+    /// time-step limit that reads it (elsewhere it stays the initial one and the pass skips the eigenvalues).
     current_curvature: f64,
 }
 
@@ -332,18 +334,106 @@ impl ShellStage {
         for c in 0..3 {
             self.energy[c] = reduce::sum(flux.len(), |p| flux[p].energy[c]);
         }
-        // max is order independent: deterministic whatever the thread count
-        self.current_curvature = flux.par_iter().map(|f| f.curvature).reduce(|| 0.0, f64::max);
+        if self.params.relaxation_masses {
+            // max is order independent: deterministic whatever the thread count
+            self.current_curvature = flux.par_iter().map(|f| f.curvature).reduce(|| 0.0, f64::max);
+        }
         self.dissipated += dt * reduce::sum(flux.len(), |p| flux[p].power);
     }
 
     /// Pass 1, parallel over stress points: kinematics, strains (and rates), the law, the viscosity, fluxes.
+    /// The linear-elastic law is called statically (inlined with the viscosity), any other through the
+    /// trait object; both run the same code.
     fn stress_points(&mut self, particles: &ParticleSet, data: &ShellData, dt: f64) {
+        let law = Arc::clone(&self.law);
+        match law.as_linear_elastic() {
+            Some(elastic) if !law.needs_rates() => self.stress_points_elastic(elastic, particles, data),
+            _ => self.stress_points_with(&*law, particles, data, dt),
+        }
+    }
+
+    /// Pass 1 for the linear-elastic law: [`LinearElastic`]'s `evaluate` and [`Viscosity::resultants`]
+    /// inlined, in place, with the moduli read once (the same arithmetic, operation for operation, as
+    /// [`ShellStage::stress_points_with`] on the same law: `tests::the_elastic_pass_is_the_generic_one`).
+    fn stress_points_elastic(&mut self, elastic: &LinearElastic, particles: &ParticleSet, data: &ShellData) {
+        let (x, v) = (&particles.position, &particles.velocity);
+        let (dir, omega) = (&data.director, &data.angular_velocity);
+        let (start, entries, reference, area) = (&self.start, &self.entries, &self.reference, &self.area);
+        let (cm, nu, h0, gs) = elastic.moduli();
+        let bend = elastic.bending_factor();
+        let viscosity = self.viscosity.as_ref().map(|v| v.coefficients());
+        let track_curvature = self.params.relaxation_masses;
+        let plane = |m: &Matrix2<f64>| {
+            Matrix2::new(
+                m[(0, 0)] + nu * m[(1, 1)],
+                (1.0 - nu) * m[(0, 1)],
+                (1.0 - nu) * m[(1, 0)],
+                m[(1, 1)] + nu * m[(0, 0)],
+            ) * cm
+        };
+        self.flux.par_iter_mut().enumerate().with_min_len(256).for_each(|(p, out)| {
+            let es = &entries[start[p] as usize..start[p + 1] as usize];
+            let k = interpolate(es, x, dir);
+            let r = &reference[p];
+            let l = r.lambda;
+            let to_orth = |m: Matrix2<f64>| l * m * l;
+            let e = to_orth(sym(&strain_membrane(&k.a)) - sym(&strain_membrane(&r.a)));
+            let g = l
+                * (Vector2::new(k.a[0].dot(&k.d), k.a[1].dot(&k.d)) - Vector2::new(r.a[0].dot(&r.d), r.a[1].dot(&r.d)));
+            let kap = to_orth(sym(&strain_bending(&k.a, &k.da)) - sym(&strain_bending(&r.a, &r.da)));
+            let mut nn = plane(&e) * h0;
+            let mut tt = g * (gs * h0);
+            let mut mm = plane(&kap) * bend;
+            let energy = [0.5 * nn.component_mul(&e).sum(), 0.5 * tt.dot(&g), 0.5 * mm.component_mul(&kap).sum()];
+            let w = area[p];
+            let mut power = 0.0;
+            if let Some((alpha, beta, ell, c)) = viscosity {
+                let kr = rate_kinematics(es, v, omega, dir);
+                let de = to_orth(sym(&rate_membrane(&k.a, &kr.a)));
+                let dg = l * Vector2::new(kr.a[0].dot(&k.d) + k.a[0].dot(&kr.d), kr.a[1].dot(&k.d) + k.a[1].dot(&kr.d));
+                let dk = to_orth(sym(&rate_bending(&k.a, &k.da, &kr.a, &kr.da)));
+                let tau = |rate: f64| (alpha * ell * c + beta * ell * ell * rate) / (c * c);
+                let (tm, ts, tb) = (tau(de.norm()), tau(dg.norm()), tau(0.5 * h0 * dk.norm()));
+                let nv = plane(&de) * (h0 * tm);
+                let tv = dg * (gs * h0 * ts);
+                let mv = plane(&dk) * (bend * tb);
+                power = w * (nv.component_mul(&de).sum() + tv.dot(&dg) + mv.component_mul(&dk).sum());
+                nn += nv;
+                tt += tv;
+                mm += mv;
+            }
+            *out = Flux {
+                f: fluxes(&k, &l, &Resultants { membrane: nn, shear: tt, bending: mm }, w),
+                energy: energy.map(|en| en * w),
+                power,
+                plastic_work: 0.0,
+                stretch: 1.0 - nu / (1.0 - nu) * (e[(0, 0)] + e[(1, 1)]),
+                plastic_strain: 0.0,
+                curvature: if track_curvature {
+                    let b = to_orth(sym(&strain_bending(&k.a, &k.da)));
+                    let ev = b.symmetric_eigenvalues();
+                    ev[0].abs().max(ev[1].abs())
+                } else {
+                    0.0
+                },
+            };
+        });
+    }
+
+    /// Pass 1 for any law, through [`ShellLaw::evaluate`].
+    fn stress_points_with<L: ShellLaw + ?Sized>(
+        &mut self,
+        law: &L,
+        particles: &ParticleSet,
+        data: &ShellData,
+        dt: f64,
+    ) {
         let (x, v) = (&particles.position, &particles.velocity);
         let (dir, omega, history) = (&data.director, &data.angular_velocity, &data.history);
         let (start, entries, reference, area) = (&self.start, &self.entries, &self.reference, &self.area);
-        let (law, viscosity) = (&*self.law, self.viscosity.as_ref());
+        let viscosity = self.viscosity.as_ref();
         let with_rates = viscosity.is_some() || law.needs_rates();
+        let track_curvature = self.params.relaxation_masses;
         let width = law.history().len();
         self.flux.par_iter_mut().zip(self.trial.par_chunks_mut(self.stride)).enumerate().with_min_len(256).for_each(
             |(p, (out, trial))| {
@@ -371,7 +461,7 @@ impl ShellStage {
                     plastic_work: w * response.plastic_work,
                     stretch: response.thickness_stretch,
                     plastic_strain: response.plastic_strain,
-                    curvature: largest_curvature(&r.lambda, &k.a, &k.da),
+                    curvature: if track_curvature { largest_curvature(&r.lambda, &k.a, &k.da) } else { 0.0 },
                 };
             },
         );
@@ -405,6 +495,21 @@ impl ShellStage {
     /// transposed, fixed-order adjacency) and the hourglass terms, into accelerations; the thickness. Returns
     /// |f_i|² per particle.
     fn gather(&self, particles: &mut ParticleSet, data: &mut ShellData, khg: f64) -> Vec<f64> {
+        // the linear-elastic law's plastic strain is 0 at every stress point: Σ w·0 / Σ w = 0 exactly, not
+        // summed
+        if self.law.as_linear_elastic().is_some() {
+            self.gather_with::<false>(particles, data, khg)
+        } else {
+            self.gather_with::<true>(particles, data, khg)
+        }
+    }
+
+    fn gather_with<const PLASTIC: bool>(
+        &self,
+        particles: &mut ParticleSet,
+        data: &mut ShellData,
+        khg: f64,
+    ) -> Vec<f64> {
         let h0 = self.params.thickness;
         let (flux, entries, area) = (&self.flux, &self.entries, &self.area);
         let (adj_start, adj) = (&self.adj_start, &self.adj);
@@ -434,7 +539,9 @@ impl ShellStage {
                     let wt = s.phi.max(0.0) * area[p as usize];
                     ws += wt;
                     stretch += wt * fl.stretch;
-                    pstrain += wt * fl.plastic_strain;
+                    if PLASTIC {
+                        pstrain += wt * fl.plastic_strain;
+                    }
                 }
                 // the self term acts on the rotated reference e_i = Q_i c_i, which turns with particle i
                 let mut torque_self = Vec3::zeros();
@@ -490,6 +597,7 @@ impl ShellStage {
 
 /// A_p × (P₁, P₂, q, R₁, R₂) from orthonormal resultants, at kinematics `k` (`lambda` = Λ takes them back to
 /// covariant components of the ξ chart; §6).
+#[inline(always)]
 fn fluxes(k: &Kin, lambda: &Matrix2<f64>, res: &Resultants, w: f64) -> [Vec3; 5] {
     let l = *lambda;
     let nc = l * res.membrane * l;
@@ -785,6 +893,84 @@ pub(crate) mod tests {
                 assert_eq!((world.step, time), (0, dt), "stopped in the first step");
             }
             e => panic!("{e}"),
+        }
+    }
+
+    /// The linear-elastic law seen only through the trait: the stage takes the generic pass for it.
+    #[derive(Debug)]
+    struct Opaque(crate::constitutive::LinearElastic);
+    impl ShellLaw for Opaque {
+        fn evaluate(
+            &self,
+            input: &PointInput<'_>,
+            committed: crate::constitutive::HistoryRef<'_>,
+            trial: &mut [f64],
+        ) -> crate::constitutive::Response {
+            self.0.evaluate(input, committed, trial)
+        }
+    }
+
+    #[test]
+    fn the_elastic_pass_is_the_generic_one() {
+        let mesh =
+            ShellMesh::rectangle(Vec3::zeros(), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 0.6, 0.0), 0.1).unwrap();
+        let mat = ShellMaterial { density: 1000.0, young: 1e6, poisson: 0.3, shear_factor: 5.0 / 6.0 };
+        for (stress_points, alpha, beta, relaxation_masses) in
+            [(true, 0.1, 0.05, false), (false, 0.2, 0.0, true), (true, 0.0, 0.0, true)]
+        {
+            let mut params = ShellParams::new(mat, 0.05);
+            (params.stress_points, params.alpha, params.beta) = (stress_points, alpha, beta);
+            params.relaxation_masses = relaxation_masses;
+            params.hourglass = 0.5;
+            let body_params = params.clone();
+            let make_world = || {
+                let mut world = World::new(3);
+                world.bodies.push(shell_body("s", &mesh, 0.1, &body_params).unwrap());
+                deform(&mut world, 1.0);
+                let b = &mut world.bodies[0];
+                let d = b.components.get_mut::<ShellData>().unwrap();
+                for i in 0..b.particles.len() {
+                    let x = d.initial_position[i];
+                    b.particles.velocity[i] = Vec3::new(0.3 * x.y, -0.2 * x.x * x.y, 0.5 * (2.0 * x.x).sin());
+                    d.angular_velocity[i] = Vec3::new(0.4 * x.x, 0.1 - 0.3 * x.y, 0.0);
+                }
+                world
+            };
+            let world = make_world();
+            let elastic = crate::constitutive::LinearElastic::new(&params, 0.1);
+            let mut fast = ShellStage::new(&world, 0, params.clone()).unwrap();
+            let mut generic = ShellStage::with_law(&world, 0, params.clone(), Arc::new(Opaque(elastic))).unwrap();
+            assert!(fast.law.as_linear_elastic().is_some() && generic.law.as_linear_elastic().is_none());
+            let mut results = Vec::new();
+            for stage in [&mut fast, &mut generic] {
+                let mut w = make_world();
+                stage.evaluate(&mut w, 1e-3);
+                let b = &w.bodies[0];
+                let d = b.get::<ShellData>().unwrap();
+                let bits = |v: &[Vec3]| v.iter().flat_map(|x| x.iter().map(|c| c.to_bits())).collect::<Vec<_>>();
+                let scalars = |v: &[f64]| v.iter().map(|c| c.to_bits()).collect::<Vec<_>>();
+                let flux: Vec<u64> = stage
+                    .flux
+                    .iter()
+                    .flat_map(|f| {
+                        let mut v: Vec<f64> = f.f.iter().flat_map(|x| x.iter().copied()).collect();
+                        v.extend(f.energy);
+                        v.extend([f.power, f.plastic_work, f.stretch, f.plastic_strain, f.curvature]);
+                        v
+                    })
+                    .map(f64::to_bits)
+                    .collect();
+                results.push((
+                    flux,
+                    bits(&b.particles.acceleration),
+                    bits(&d.angular_acceleration),
+                    scalars(&d.thickness),
+                    scalars(&d.plastic_strain),
+                    stage.energy.map(f64::to_bits),
+                    (stage.dissipated.to_bits(), stage.current_curvature.to_bits()),
+                ));
+            }
+            assert!(results[0] == results[1], "stress points {stress_points}, α {alpha}, β {beta}");
         }
     }
 
