@@ -64,7 +64,7 @@ struct Flux {
     plastic_strain: f64,
     /// Largest principal curvature of the current surface here (0 when not tracked).
     curvature: f64,
-    /// max(λ_max, 1/λ_min) of the principal in-plane stretches here (1 when undeformed).
+    /// max(λ_max, 1/λ_min)² of the principal in-plane stretches here (1 when undeformed).
     stretch_factor: f64,
 }
 
@@ -115,8 +115,8 @@ pub struct ShellStage {
     /// The same on the current surface, at the last evaluation; tracked only with relaxation masses, the one
     /// time-step limit that reads it (elsewhere it stays the initial one and the pass skips the eigenvalues).
     current_curvature: f64,
-    /// The largest in-plane stretch factor over the stress points at the last evaluation (see
-    /// [`stretch_factor`]).
+    /// The largest in-plane stretch factor max(λ_max, 1/λ_min) over the stress points at the last
+    /// evaluation (see [`stretch_factor_squared`]).
     stretch_factor: f64,
 }
 
@@ -344,7 +344,7 @@ impl ShellStage {
             // max is order independent: deterministic whatever the thread count
             self.current_curvature = flux.par_iter().map(|f| f.curvature).reduce(|| 0.0, f64::max);
         }
-        self.stretch_factor = flux.par_iter().map(|f| f.stretch_factor).reduce(|| 1.0, f64::max);
+        self.stretch_factor = flux.par_iter().map(|f| f.stretch_factor).reduce(|| 1.0, f64::max).sqrt();
         self.dissipated += dt * reduce::sum(flux.len(), |p| flux[p].power);
     }
 
@@ -423,7 +423,7 @@ impl ShellStage {
                 } else {
                     0.0
                 },
-                stretch_factor: stretch_factor(&e),
+                stretch_factor: stretch_factor_squared(&e),
             };
         });
     }
@@ -470,7 +470,7 @@ impl ShellStage {
                     stretch: response.thickness_stretch,
                     plastic_strain: response.plastic_strain,
                     curvature: if track_curvature { largest_curvature(&r.lambda, &k.a, &k.da) } else { 0.0 },
-                    stretch_factor: stretch_factor(&strain.membrane),
+                    stretch_factor: stretch_factor_squared(&strain.membrane),
                 };
             },
         );
@@ -604,16 +604,16 @@ impl ShellStage {
     }
 }
 
-/// max(λ₁, λ₂, 1/λ₁, 1/λ₂) for the principal in-plane stretches λ of the Green–Lagrange membrane strain ε
-/// (λ² the eigenvalues of C = I + 2ε). The step limits divide by it: stretched by λ, the transverse shear
-/// γ_α = a_α·d turns λ times faster with the director, so the shear–rotation frequency grows as λ; the
-/// membrane waves of the Green–Lagrange law stiffen as λ in tension and those of the logarithmic (plastic)
-/// laws as 1/λ in compression.
-fn stretch_factor(e: &Matrix2<f64>) -> f64 {
+/// The square of max(λ₁, λ₂, 1/λ₁, 1/λ₂) for the principal in-plane stretches λ of the Green–Lagrange membrane
+/// strain ε (λ² the eigenvalues of C = I + 2ε; squared so that a point costs one square root). The step
+/// limits divide by the root of its largest value: stretched by λ, the transverse shear γ_α = a_α·d turns λ
+/// times faster with the director, so the shear–rotation frequency grows as λ; the membrane waves of the
+/// Green–Lagrange law stiffen as λ in tension and those of the logarithmic (plastic) laws as 1/λ in
+/// compression.
+fn stretch_factor_squared(e: &Matrix2<f64>) -> f64 {
     let (tr, d) = (e[(0, 0)] + e[(1, 1)], e[(0, 0)] - e[(1, 1)]);
     let r = (d * d + 4.0 * e[(0, 1)] * e[(1, 0)]).max(0.0).sqrt();
-    let (lo, hi) = ((1.0 + tr - r).max(1e-12).sqrt(), (1.0 + tr + r).max(1e-12).sqrt());
-    hi.max(1.0 / lo)
+    (1.0 + tr + r).max(1.0 / (1.0 + tr - r).max(1e-24))
 }
 
 /// A_p × (P₁, P₂, q, R₁, R₂) from orthonormal resultants, at kinematics `k` (`lambda` = Λ takes them back to
