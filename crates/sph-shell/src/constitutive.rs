@@ -275,11 +275,15 @@ impl Viscosity {
     /// The viscous resultants for strain rates `rate`, and their power per unit area (≥ 0). Without
     /// `membrane_bending` (a point that flows plastically) only the transverse shear term acts.
     #[inline(always)]
-    pub fn resultants(&self, rate: &Strains, membrane_bending: bool) -> (Resultants, f64) {
+    ///
+    /// `scale` multiplies the relaxation time: the stage passes 1/s at a point stretched by s (in-plane stretch
+    /// factor, past 2 %), so that the grid-scale mode, whose frequency grows as s, keeps its damping ratio α
+    /// and the explicit damper its stability margin (unscaled, τω²Δt grows as s).
+    pub fn resultants(&self, rate: &Strains, membrane_bending: bool, scale: f64) -> (Resultants, f64) {
         let (de, dg, dk) = (&rate.membrane, &rate.shear, &rate.bending);
         let (ell, c) = (self.spacing, self.speed);
         let h0 = self.elastic.thickness;
-        let tau = |rate: f64| (self.alpha * ell * c + self.beta * ell * ell * rate) / (c * c);
+        let tau = |rate: f64| (self.alpha * ell * c + self.beta * ell * ell * rate) / (c * c) * scale;
         let ts = tau(dg.norm());
         let tv = dg * (self.elastic.shear_stiffness * h0 * ts);
         if !membrane_bending {

@@ -388,6 +388,7 @@ impl ShellStage {
             let g = l
                 * (Vector2::new(k.a[0].dot(&k.d), k.a[1].dot(&k.d)) - Vector2::new(r.a[0].dot(&r.d), r.a[1].dot(&r.d)));
             let kap = to_orth(sym(&strain_bending(&k.a, &k.da)) - sym(&strain_bending(&r.a, &r.da)));
+            let sf2 = stretch_factor_squared(&e);
             let mut nn = plane(&e) * h0;
             let mut tt = g * (gs * h0);
             let mut mm = plane(&kap) * bend;
@@ -399,7 +400,8 @@ impl ShellStage {
                 let de = to_orth(sym(&rate_membrane(&k.a, &kr.a)));
                 let dg = l * Vector2::new(kr.a[0].dot(&k.d) + k.a[0].dot(&kr.d), kr.a[1].dot(&k.d) + k.a[1].dot(&kr.d));
                 let dk = to_orth(sym(&rate_bending(&k.a, &k.da, &kr.a, &kr.da)));
-                let tau = |rate: f64| (alpha * ell * c + beta * ell * ell * rate) / (c * c);
+                let scale = viscous_scale(sf2);
+                let tau = |rate: f64| (alpha * ell * c + beta * ell * ell * rate) / (c * c) * scale;
                 let (tm, ts, tb) = (tau(de.norm()), tau(dg.norm()), tau(0.5 * h0 * dk.norm()));
                 let nv = plane(&de) * (h0 * tm);
                 let tv = dg * (gs * h0 * ts);
@@ -423,7 +425,7 @@ impl ShellStage {
                 } else {
                     0.0
                 },
-                stretch_factor: stretch_factor_squared(&e),
+                stretch_factor: sf2,
             };
         });
     }
@@ -449,6 +451,7 @@ impl ShellStage {
                 let k = interpolate(es, x, dir);
                 let r = &reference[p];
                 let strain = strains(&k, r);
+                let sf2 = stretch_factor_squared(&strain.membrane);
                 let rate = with_rates.then(|| strain_rates(es, v, omega, dir, &k, r));
                 let input = PointInput { strain: &strain, rate: rate.as_ref(), dt };
                 let response = law.evaluate(&input, history.point(p), &mut trial[..width]);
@@ -456,7 +459,7 @@ impl ShellStage {
                 let w = area[p];
                 let mut power = 0.0;
                 if let (Some(visc), Some(rate)) = (viscosity, &rate) {
-                    let (rv, density) = visc.resultants(rate, !response.yielding);
+                    let (rv, density) = visc.resultants(rate, !response.yielding, viscous_scale(sf2));
                     power = w * density;
                     res.membrane += rv.membrane;
                     res.shear += rv.shear;
@@ -470,7 +473,7 @@ impl ShellStage {
                     stretch: response.thickness_stretch,
                     plastic_strain: response.plastic_strain,
                     curvature: if track_curvature { largest_curvature(&r.lambda, &k.a, &k.da) } else { 0.0 },
-                    stretch_factor: stretch_factor_squared(&strain.membrane),
+                    stretch_factor: sf2,
                 };
             },
         );
@@ -604,6 +607,19 @@ impl ShellStage {
     }
 }
 
+/// The in-plane stretch factor past which the step limits and the viscosity follow it.
+const STRETCH_THRESHOLD: f64 = 1.02;
+
+/// The viscosity's relaxation-time factor at a point of squared stretch factor `sf2`: 1/s past the
+/// threshold (see [`Viscosity::resultants`]), exactly 1 below.
+fn viscous_scale(sf2: f64) -> f64 {
+    if sf2 > STRETCH_THRESHOLD * STRETCH_THRESHOLD {
+        1.0 / sf2.sqrt()
+    } else {
+        1.0
+    }
+}
+
 /// The square of max(λ₁, λ₂, 1/λ₁, 1/λ₂) for the principal in-plane stretches λ of the Green–Lagrange membrane
 /// strain ε (λ² the eigenvalues of C = I + 2ε; squared so that a point costs one square root). The step
 /// limits divide by the root of its largest value: stretched by λ, the transverse shear γ_α = a_α·d turns λ
@@ -670,9 +686,9 @@ impl Stage for ShellStage {
         } else {
             f64::INFINITY
         };
-        // large in-plane stretches stiffen the waves the limits measure (see `stretch_factor`); below 2 % the
-        // Courant margin covers it, and small-strain runs keep their step
-        let s = if self.stretch_factor > 1.02 { self.stretch_factor } else { 1.0 };
+        // large in-plane stretches stiffen the waves the limits measure (see `stretch_factor_squared`); below
+        // 2 % the Courant margin covers it, and small-strain runs keep their step
+        let s = if self.stretch_factor > STRETCH_THRESHOLD { self.stretch_factor } else { 1.0 };
         let name = &world.bodies[self.body].name;
         let limits = [
             (membrane / s, "shell membrane"),
