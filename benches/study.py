@@ -121,7 +121,23 @@ SHELL_KNOBS = {
     "support=1.2": ("MLS support 2.4Δx (smoothing_ratio 1.2)", after_line(r"\[body\.shell\]", "smoothing_ratio = 1.2"),
                     {"smoothing_ratio": 1.2}),
 }
-KNOBS = dict(fluid=FLUID_KNOBS, shell=SHELL_KNOBS)
+def set_plastic(model, points=None):
+    """The plastic material's model (and layered point count)."""
+    def edit(text):
+        text, n = re.subn(r'^model = ".*"$', f'model = "{model}"' + (f"\npoints = {points}" if points else ""), text,
+                          flags=re.M)
+        assert n == 1, "no plasticity model line"
+        return text
+    return edit
+
+
+PLASTIC_KNOBS = {
+    "default": ("Ilyushin's resultant yield function (the scenario's model)", None, {"model": "ilyushin"}),
+    "layered3": ("layered, 3 Gauss–Lobatto points", set_plastic("layered", 3), {"model": "layered", "points": 3}),
+    "layered5": ("layered, 5 points", set_plastic("layered", 5), {"model": "layered", "points": 5}),
+    "layered9": ("layered, 9 points", set_plastic("layered", 9), {"model": "layered", "points": 9}),
+}
+KNOBS = dict(fluid=FLUID_KNOBS, shell=SHELL_KNOBS, plastic=PLASTIC_KNOBS)
 # measured but never chosen for a preset: without stress points the hourglass mode grows in dynamic runs
 # (docs/validation/shells.md, hourglass study), which no static case of this study would show
 NOT_FOR_PRESETS = {"nodal"}
@@ -249,6 +265,27 @@ def m_vibration(f, dx):
     return 100 * abs(omega / 551.4 - 1), f"ω₁ = {omega:.1f} rad/s (Leissa 551.4)"
 
 
+# the first maximum of the 1 MPa plate's centre deflection from the validation's finest run (layered, 5 points,
+# a/80: docs/validation/clamped_plate_1MPa.csv), the self-convergence reference of a case whose published
+# reference is held for review
+PLATE_1MPA_PEAK = None
+
+
+def m_plastic_plate(f, dx):
+    s = series(f, "wmax")
+    t, w = s[:, 0], -s[:, 1]
+    peaks = [i for i in range(1, len(w) - 1) if w[i] >= w[i - 1] and w[i] > w[i + 1]]
+    if not peaks:
+        return float("inf"), "no maximum"
+    i = peaks[0]
+    return 100 * abs(w[i] / PLATE_1MPA_PEAK - 1), f"first maximum {w[i]:.4f} m at {1e3 * t[i]:.2f} ms"
+
+
+# the largest deflection over the plate (regions select by current position: a box round the whole plate)
+WMAX_PROBE = ('\n[[probe]]\nname = "wmax"\nbody = "plate"\nkind = "region"\n'
+              'region = { min = [-1.0, -1.0, -2.0], max = [2.0, 2.0, 2.0] }\nquantity = "displacement.z"\nreduce = "min"\n')
+
+
 # ------------------------------------------------------------------------------------------- cases
 class Case:
     def __init__(self, name, title, family, scenario, levels, measure, reference, setup=()):
@@ -309,6 +346,11 @@ CASES = [
     Case("vibration", "Clamped plate, first frequency", "shell", "shell_plate_static.toml",
          dict(coarse=("a/10", 0.1), middle=("a/20", 0.05), fine=("a/40", 0.025)), m_vibration,
          "ω₁ = 551.4 rad/s (Leissa), from a free vibration without viscosity", setup=VIBRATION),
+    Case("plastic_plate", "Clamped plate, 1 MPa step, elastoplastic (first maximum of the deflection)", "plastic",
+         "shell_plate_1MPa.toml", dict(coarse=("a/10", 0.1), middle=("a/20", 0.05), fine=("a/40", 0.025)),
+         m_plastic_plate, "the first maximum of the centre deflection of the finest validation run (layered, 5 points,"
+         " a/80; docs/validation/clamped_plate_1MPa.csv), the published reference being held for review",
+         setup=[lambda t: t + WMAX_PROBE, lambda t: re.sub(r"^end_time = .*$", "end_time = 0.006", t, flags=re.M)]),
 ]
 
 
@@ -433,23 +475,39 @@ def analyse(results):
     return by_case, presets, lines
 
 
+def preset_blocks(text):
+    """The `[name.family]` tables of a presets file as raw text (comments kept), keyed by (name, family)."""
+    blocks, key = {}, None
+    for line in text.splitlines(keepends=True):
+        m = re.match(r"^\[(\w+)\.(\w+)\]", line)
+        if m:
+            key = (m.group(1), m.group(2))
+            blocks[key] = ""
+        elif line.startswith("["):
+            key = None
+        if key:
+            blocks[key] += line
+    return blocks
+
+
 def write_presets(presets):
+    """Writes the presets; a family the results do not cover keeps its tables from the current file, comments and
+    all (a study of one family, e.g. `--cases plastic_plate`, leaves the others' presets as they are)."""
+    kept = preset_blocks(PRESETS.read_text()) if PRESETS.exists() else {}
     head = ("# The `quality` presets, written by `python3 benches/study.py` from the speed/accuracy study's Pareto\n"
             "# fronts (docs/speed-accuracy.md). Do not edit by hand: rerun the study. A scenario's explicit keys win\n"
             "# over a preset; `spacing_factor` multiplies every body's spacing.\n")
     out = [head]
     for name in ("draft", "standard", "fine"):
-        p = presets.get(name)
-        if not p:
-            out.append(f"[{name}]\n# no study results at this level yet: spacing only\n"
-                       f"spacing_factor = {SPACING_FACTOR[LEVELS[list(PRESET_OF_LEVEL.values()).index(name)]]}\n")
-            continue
+        p = presets.get(name) or dict(spacing_factor=SPACING_FACTOR[LEVELS[list(PRESET_OF_LEVEL.values()).index(name)]])
         out.append(f"[{name}]\nspacing_factor = {p['spacing_factor']}\n")
-        for family in ("fluid", "shell"):
+        for family in KNOBS:
             if family in p:
                 kv = {k: v for k, v in p[family].items() if k != "variant"}
                 out.append(f"[{name}.{family}]\n# study variant `{p[family]['variant']}`\n"
                            + "".join(f"{k} = {json.dumps(v)}\n" for k, v in kv.items()))
+            elif (name, family) in kept:
+                out.append(kept[(name, family)].rstrip("\n") + "\n")
     PRESETS.write_text("\n".join(out))
 
 
@@ -482,6 +540,8 @@ def report(results):
     by_case, presets, derivation = analyse(results)
     if presets:
         write_presets(presets)
+    if set(by_case) != {c.name for c in CASES}:
+        return report_sections(by_case, derivation)
     parts = ["# Speed and accuracy (generated by `python3 benches/study.py`)\n",
              "Every validation case with a reference number, at three resolutions a factor 2 apart (coarse, middle,"
              " fine) and with the accuracy knobs varied one at a time from the scenario's defaults. Each run uses one"
@@ -523,6 +583,41 @@ def report(results):
                          f"{r['wall']:.1f} | {err} | {'**P**' if r['pareto'] else ''} | {r['detail'].replace('|', chr(92) + '|')} |")
         parts.append(f"\n![{c.title}](speed-accuracy/{c.name}.png)\n")
     (DOC / "speed-accuracy.md").write_text("\n".join(parts))
+
+
+def case_section(c, rs):
+    plot(c, rs)
+    order = {v: i for i, v in enumerate(KNOBS[c.family])}
+    rs = sorted(rs, key=lambda r: (LEVELS.index(r["level"]), order[r["variant"]]))
+    lines = [f"## {c.title}\n\nReference: {c.reference}. Scenario `scenarios/{c.scenario}`.\n",
+             "| resolution | variant | particles | steps | wall [s] | error [%] | P | detail |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in rs:
+        err = f"{r['error']:.3g}" if r["ok"] else "–"
+        lines.append(f"| {r['label']} | `{r['variant']}` | {r.get('particles', '–')} | {r.get('steps', '–')} | "
+                     f"{r['wall']:.1f} | {err} | {'**P**' if r['pareto'] else ''} | {r['detail'].replace('|', chr(92) + '|')} |")
+    lines.append(f"\n![{c.title}](speed-accuracy/{c.name}.png)\n")
+    return "\n".join(lines)
+
+
+def report_sections(by_case, derivation):
+    """A study of some cases only: their sections of docs/speed-accuracy.md are replaced (or appended), with the
+    derivation of the presets of their families; the rest of the page is kept."""
+    doc = DOC / "speed-accuracy.md"
+    text = doc.read_text()
+    for c in CASES:
+        if c.name not in by_case:
+            continue
+        fam = [d for d in derivation if f", {c.family}:" in d]
+        sec = case_section(c, by_case[c.name]) + ("\nPresets of this family: " + " ".join(fam) + "\n" if fam else "")
+        head = f"## {c.title}\n"
+        if head in text:
+            start = text.index(head)
+            nxt = text.find("\n## ", start + len(head))
+            text = text[:start] + sec + ("\n" + text[nxt + 1:] if nxt >= 0 else "")
+        else:
+            text = text.rstrip("\n") + "\n\n" + sec
+    doc.write_text(text)
 
 
 def check(cases, variants, levels):
