@@ -95,7 +95,7 @@ fn a_strip_stretched_to_thirty_percent_flows_at_the_yield_stress_and_thins_isoch
 
 /// The 16 MPa clamped plate (`scenarios/shell_plate_16MPa.toml`) at a/10 with `model`: the centre's
 /// displacement at 3 ms and the run's summary.
-fn coarse_plate(model: &str) -> (f64, fissure::run::RunSummary) {
+fn coarse_plate(model: &str) -> (f64, f64, fissure::run::RunSummary) {
     let text = std::fs::read_to_string(repo_path("scenarios/shell_plate_16MPa.toml"))
         .unwrap()
         .replace("model = \"ilyushin\"", &format!("model = \"{model}\""))
@@ -109,26 +109,28 @@ fn coarse_plate(model: &str) -> (f64, fissure::run::RunSummary) {
     let centre = (0..b.particles.len())
         .find(|&i| (d.initial_position[i] - sph_core::Vec3::new(0.5, 0.5, 0.0)).norm() < 1e-9)
         .unwrap();
-    (-d.displacement[centre].z, summary)
+    (-d.displacement[centre].z, d.thickness[centre], summary)
 }
 
 #[test]
-fn the_16_mpa_plate_coarse_balances_its_energy_and_stays_below_free_flight() {
+fn the_16_mpa_plate_coarse_balances_its_energy_and_stays_below_free_flight_of_its_area() {
     // measured at a/10 (121 particles): w_c = 0.8790 m (Ilyushin), 0.8742 m (layered, 5 points); balance
     // 2.6e-6 of the external work; viscous dissipation 0.2 % of the plastic work
     let free_flight = 16e6 * 0.003f64.powi(2) / (2.0 * 7800.0 * 0.01);
     let mut w = Vec::new();
     for model in ["ilyushin", "layered"] {
-        let (wc, summary) = coarse_plate(model);
+        let (wc, h, summary) = coarse_plate(model);
         let balance = summary.balance_error.abs() / summary.energies.external_work;
         let monitor = |name: &str| summary.monitors.iter().find(|(n, _)| n == name).unwrap().1;
         let (plastic, viscous) = (monitor("shell:plate:plastic_work"), monitor("shell:plate:viscous_dissipation"));
         eprintln!("{model}: w_c {wc:.4} m (free flight {free_flight:.4}), balance {balance:.2e}, plastic work {plastic:.3e} J, viscous {viscous:.3e} J");
         // the bound: the balance closes to 1 %
         assert!(balance < 0.01, "{model}: balance {balance:e}");
-        // the centre's normal stays vertical by symmetry and the mass per initial area is fixed: the
-        // membrane forces can only hold it back
-        assert!(wc > 0.0 && wc < free_flight, "{model}: w_c {wc}");
+        // the centre's normal stays vertical by symmetry and its mass per initial area is fixed, while the
+        // follower pressure acts on the current area, which grows as h₀/h under isochoric flow (monotonically
+        // here): the membrane forces only hold it back, so w_c ≤ p t²/(2ρh₀) · h₀/h(t_end)
+        let bound = free_flight * 0.01 / h;
+        assert!(wc > 0.0 && wc < bound, "{model}: w_c {wc}, bound {bound}");
         // the viscosity is off where the plate flows: it must not be a share of the dissipation
         assert!(viscous < 0.01 * plastic, "{model}: viscous {viscous:e} vs plastic {plastic:e}");
         w.push(wc);

@@ -401,14 +401,17 @@ def plastic_maps(h5, path, times):
     with h5py.File(h5) as f:
         keys = sorted(f["frames"].keys())
         tf = np.array([float(f["frames"][k].attrs["time"]) for k in keys])
-        fig, axs = plt.subplots(1, len(times), figsize=(3.2 * len(times), 3.2), constrained_layout=True)
-        vmax = max(float(f["frames"][k]["plate"]["plastic_strain"][:].max()) for k in keys) or 1.0
+        fig, axs = plt.subplots(1, len(times), figsize=(3.4 * len(times), 3.6), constrained_layout=True)
         for ax, t in zip(axs, times):
             g = f["frames"][keys[int(np.argmin(abs(tf - t)))]]["plate"]
             x0 = g["position"][:] - g["displacement"][:]
-            sc = ax.scatter(x0[:, 0], x0[:, 1], c=g["plastic_strain"][:], s=6, cmap="inferno", vmin=0, vmax=vmax)
-            ax.set_title(f"t = {1e3 * t:.1f} ms"); ax.set_aspect("equal"); ax.set_xticks([]); ax.set_yticks([])
-        fig.colorbar(sc, ax=axs, shrink=0.8, label="cumulated plastic strain")
+            p = g["plastic_strain"][:]
+            # each panel on its own scale: the strain grows by orders of magnitude between the frames
+            sc = ax.scatter(x0[:, 0], x0[:, 1], c=p, s=5, cmap="inferno", vmin=0, vmax=max(float(p.max()), 1e-6))
+            ax.set_title(f"t = {1e3 * t:.1f} ms, max p = {p.max():.3g}", fontsize=9)
+            ax.set_aspect("equal"); ax.set_xticks([]); ax.set_yticks([])
+            fig.colorbar(sc, ax=ax, shrink=0.7, orientation="horizontal", pad=0.02)
+        fig.suptitle("cumulated plastic strain on the initial plate", fontsize=10)
         fig.savefig(path, dpi=110)
         plt.close(fig)
 
