@@ -268,7 +268,7 @@ def m_vibration(f, dx):
 # the first maximum of the 1 MPa plate's centre deflection from the validation's finest run (layered, 5 points,
 # a/80: docs/validation/clamped_plate_1MPa.csv), the self-convergence reference of a case whose published
 # reference is held for review
-PLATE_1MPA_PEAK = None
+PLATE_1MPA_PEAK = 0.04361
 
 
 def m_plastic_plate(f, dx):
