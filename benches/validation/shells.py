@@ -439,12 +439,18 @@ def plastic_plate(quick, scenario="shell_plate_16MPa.toml", csv_name="clamped_pl
         for tt in t_out:
             wr.writerow([f"{1e3 * tt:.3f}"] + [f"{np.interp(tt, t, w):.6e}" for _, _, t, w in runs])
     finest = {m: [r for r in runs if r[0].startswith(m)][-1] for m in ("ilyushin", "layered")}
+    def first_max(t, w):
+        peaks = [i for i in range(1, len(w) - 1) if w[i] >= w[i - 1] and w[i] > w[i + 1]]
+        return (w[peaks[0]], t[peaks[0]]) if peaks else (w[-1], t[-1])
+
     for info, (label, _, t, w) in zip(rows, runs):
         ref = finest[label.split("_")[0]]
+        wm, tm = first_max(t, w)
         info.update(label=label, w_end=f"{w[-1]:.4f}", vs_finest=pct(w[-1], ref[3][-1]),
                     vs_layered=pct(w[-1], finest["layered"][3][-1]),
+                    w_max=f"{wm:.5f} at {1e3 * tm:.2f} ms", w_mean=f"{w[t >= 0.4 * end].mean():.5f}",
                     wp=f"{info['plastic_work']:.3e}", wv=f"{info['viscous']:.3e}", p_max=f"{info['pmax']:.3f}",
-                    bal=f"{100 * info['balance']:+.2f} %")
+                    bal=f"{info['balance']:.1e}")
     stem = csv_name.replace(".csv", "")
     times = [5e-4, 1e-3, 2e-3, 3e-3] if end <= 3e-3 else [1e-3, 2.5e-3, 5e-3, 1e-2]
     for m in ("ilyushin", "layered"):
@@ -459,7 +465,8 @@ def plastic_plate(quick, scenario="shell_plate_16MPa.toml", csv_name="clamped_pl
     ax.set_xlabel("t [ms]"); ax.set_ylabel("w_c [m]"); ax.legend(fontsize=7)
     fig.tight_layout(); fig.savefig(DOC / f"{stem}.png", dpi=120); plt.close(fig)
     return (f"Clamped plate, {scenario} (w_c(t) in {csv_name})",
-            table(rows, ["w_end", "vs_finest", "vs_layered", "p_max", "wp", "wv", "bal"]), f"{stem}.png")
+            table(rows, (["w_end", "vs_finest", "vs_layered"] if end <= 3e-3 else ["w_max", "w_mean", "w_end"])
+                  + ["p_max", "wp", "wv", "bal"]), f"{stem}.png")
 
 
 def plastic_plate_1mpa(quick):
