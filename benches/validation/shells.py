@@ -474,23 +474,26 @@ def plastic_plate_1mpa(quick):
 
 
 def plastic_viscosity(quick):
-    """The 16 MPa plate's centre at 3 ms with the shell viscosity α halved and doubled (default 0.1): the
-    viscosity must not fake strength (issue #15: < 1 % change)."""
+    """The plates' centre with the shell viscosity α halved and doubled (default 0.1): the viscosity must not fake
+    strength (issue #15: < 1 % change). 16 MPa: w_c at 3 ms; 1 MPa: the first maximum and the mean after 4 ms."""
     k, rows = (10 if quick else 40), []
-    for model in ("ilyushin", "layered"):
-        ws = {}
-        for alpha in (0.05, 0.1, 0.2):
-            label, _, info, _, w = plate_run("shell_plate_16MPa.toml", model, k,
-                                            [(r"^thickness = 0.01$", f"thickness = 0.01\nalpha = {alpha}")])
-            ws[alpha] = w[-1]
-            info.update(label=f"{model} a/{k} α = {alpha}", w_end=f"{w[-1]:.5f}", wv=f"{info['viscous']:.3e}",
-                        wp=f"{info['plastic_work']:.3e}")
-            rows.append(info)
-        for r, alpha in zip(rows[-3:], (0.05, 0.1, 0.2)):
-            r["vs_default"] = pct(ws[alpha], ws[0.1])
-    return ("16 MPa plate: sensitivity to the shell viscosity α", table(rows, ["w_end", "vs_default", "wv", "wp"]),
-            None)
-
+    for scenario, end in (("shell_plate_16MPa.toml", 3e-3), ("shell_plate_1MPa.toml", 1e-2)):
+        for model in ("ilyushin", "layered"):
+            ws = {}
+            for alpha in (0.05, 0.1, 0.2):
+                label, _, info, t, w = plate_run(scenario, model, k,
+                                                [(r"^thickness = 0.01$", f"thickness = 0.01\nalpha = {alpha}")])
+                peaks = [i for i in range(1, len(w) - 1) if w[i] >= w[i - 1] and w[i] > w[i + 1]]
+                key = w[-1] if end <= 3e-3 or not peaks else w[peaks[0]]
+                ws[alpha] = key
+                info.update(label=f"{scenario.split('_')[2].split('.')[0]} {model} a/{k} α = {alpha}",
+                            measure=f"{key:.5f}", mean=f"{w[t >= 0.4 * end].mean():.5f}",
+                            wv=f"{info['viscous']:.3e}", wp=f"{info['plastic_work']:.3e}")
+                rows.append(info)
+            for r, alpha in zip(rows[-3:], (0.05, 0.1, 0.2)):
+                r["vs_default"] = pct(ws[alpha], ws[0.1])
+    return ("Plates: sensitivity to the shell viscosity α (measure: w_c at 3 ms for 16 MPa, the first maximum for"
+            " 1 MPa)", table(rows, ["measure", "vs_default", "mean", "wv", "wp"]), None)
 
 CASES = dict(cantilever=cantilever, sze=sze, rollup=rollup, twisted=twisted, plate=plate, vibration=vibration,
              hourglass=hourglass, pullout=pullout,
