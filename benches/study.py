@@ -350,7 +350,8 @@ CASES = [
          "shell_plate_1MPa.toml", dict(coarse=("a/10", 0.1), middle=("a/20", 0.05), fine=("a/40", 0.025)),
          m_plastic_plate, "the first maximum of the centre deflection of the finest validation run (layered, 5 points,"
          " a/80; docs/validation/clamped_plate_1MPa.csv), the published reference being held for review",
-         setup=[lambda t: t + WMAX_PROBE, lambda t: re.sub(r"^end_time = .*$", "end_time = 0.006", t, flags=re.M)]),
+         setup=[lambda t: t + WMAX_PROBE, lambda t: re.sub(r"^end_time = .*$", "end_time = 0.006", t, flags=re.M),
+                lambda t: re.sub(r"^index = .*$", "index = 0", t, flags=re.M)]),
 ]
 
 
