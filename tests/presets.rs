@@ -152,3 +152,36 @@ fn no_quality_key_means_the_built_in_defaults() {
     assert_eq!(courant(&text), 0.2);
     assert!(common::scene(&text).settings.preset().is_none());
 }
+
+#[test]
+fn a_preset_picks_the_plasticity_model_only_where_the_material_does_not() {
+    // the 16 MPa plate (a/10) with the material's model line `model` and `quality`: the law's history width
+    // after a step tells the model (Ilyushin 7 columns, layered 4 per point)
+    let width = |quality: &str, model: &str| {
+        let text = std::fs::read_to_string(common::repo_path("scenarios/shell_plate_16MPa.toml"))
+            .unwrap()
+            .replace("model = \"ilyushin\"\n", model)
+            .replace("spacing = 0.05", "spacing = 0.1")
+            .replace("index = 220", "index = 0")
+            .replace("[simulation]\n", &format!("[simulation]\n{quality}"));
+        let mut s = common::scene(&text);
+        s.init().unwrap();
+        s.step().unwrap();
+        s.world.bodies[0].get::<sph_shell::ShellData>().unwrap().history.width()
+    };
+    let expected = |name: &str| {
+        let p = preset(name).unwrap();
+        match p.plastic.model.as_deref() {
+            Some("layered") => 4 * p.plastic.points.unwrap_or(5),
+            _ => 7,
+        }
+    };
+    for name in ["draft", "standard", "fine"] {
+        let q = format!("quality = \"{name}\"\n");
+        assert_eq!(width(&q, ""), expected(name), "{name}, no model in the material");
+        // the material's own model wins
+        assert_eq!(width(&q, "model = \"ilyushin\"\n"), 7, "{name}, ilyushin given");
+        assert_eq!(width(&q, "model = \"layered\"\npoints = 3\n"), 12, "{name}, layered 3 given");
+    }
+    assert_eq!(width("", ""), 7, "no preset: Ilyushin by default");
+}
