@@ -4,7 +4,8 @@
 //! of SPH particles on a shell's mid-surface, Mindlin–Reissner kinematics with five dof per particle (three
 //! translations, two rotations of the pseudo-normal), total-Lagrangian MLS shape functions built once on the
 //! initial configuration, stress points at the barycentres of the particle mesh's triangles, Monaghan-type
-//! viscosity on membrane, shear and bending resultants, and Rodrigues rotation updates.
+//! viscosity on membrane, shear and bending resultants, Rodrigues rotation updates, and elastoplasticity
+//! (Ilyushin's resultant yield function, the paper's eq. 22, or layers through the thickness).
 //!
 //! Geometry and shape functions:
 //! - [`mesh`]: shell geometry (rectangles, twisted strips, surfaces of revolution, OBJ files);
@@ -15,9 +16,11 @@
 //!
 //! Bodies and materials:
 //! - [`body`]: the shell body's per-particle state ([`ShellData`]) and how it is built from a mesh;
-//! - [`material`]: the elastic material and a body's settings ([`ShellParams`]);
+//! - [`material`]: the elastic material, its plasticity settings and a body's settings ([`ShellParams`]);
 //! - [`constitutive`]: the constitutive interface ([`ShellLaw`]) with per-stress-point history, trial and
-//!   commit, the linear-elastic law and the viscosity.
+//!   commit, the linear-elastic law and the viscosity;
+//! - [`plasticity`]: the elastoplastic laws on the logarithmic membrane strain (`Ilyushin`, `Layered`) and
+//!   the choice of a body's law ([`plasticity::law`]).
 //!
 //! Stages (one piece of physics each):
 //! - [`stage`]: the internal forces and the rotation update ([`ShellStage`]);
