@@ -19,7 +19,9 @@
 //!   ([`schedule::Subcycle`]) that take k steps inside each main step;
 //! - [`ballistic`]: the first physics stages (uniform gravity, body loads, rigid planes, fixed components),
 //!   real enough to test the whole pipeline against exact solutions;
-//! - [`motion`]: prescribed translation of a fixed body over a time window (moving walls: gates, pistons).
+//! - [`motion`]: prescribed translation of a fixed body over a time window (moving walls: gates, pistons);
+//! - [`rigid`]: rigid bodies (parry shapes: spheres, boxes, cylinders, convex hulls), one particle at the centre
+//!   of mass plus the orientation and angular momentum, rotated by a symplectic splitting.
 //!
 //! Physics crates (`sph-fsi`, `sph-shell`) add their own stages and per-body data; a scene only schedules the
 //! stages its bodies need, so a fluid-only scene builds no shell data and runs no shell code.
@@ -42,6 +44,7 @@ pub mod kernel;
 pub mod motion;
 pub mod particles;
 pub mod reduce;
+pub mod rigid;
 pub mod schedule;
 pub mod stage;
 pub mod world;
