@@ -348,8 +348,8 @@ fn keys_of_every_physics_are_known_in_the_shared_tables() {
     assert!(key.starts_with("material[0]"), "{key}: {msg}");
     assert!(msg.contains("missing field `density`"), "{msg}");
     // the kinds on offer are the registered physics
-    let (msg, _, _, _) = broken("kind = \"particles\"", "kind = \"rigid\"");
-    assert!(msg.contains("available kinds: particles, fluid, wall, shell"), "{msg}");
+    let (msg, _, _, _) = broken("kind = \"particles\"", "kind = \"solid\"");
+    assert!(msg.contains("available kinds: particles, fluid, wall, shell, rigid"), "{msg}");
 }
 
 #[test]
@@ -475,4 +475,96 @@ fn check_and_run_refuse_what_used_to_fail_after_the_output_was_opened() {
         assert_eq!(std::fs::read(&out).unwrap(), b"an earlier result", "{to}");
         assert!(!dir.path().join("result.xmf").exists(), "{to}");
     }
+}
+
+/// Two rigid bodies apart, under gravity (lines 7–19 are the bodies).
+const RIGID_GOOD: &str = r#"[simulation]
+end_time = 0.1
+output_interval = 0.05
+gravity = [0.0, 0.0, -9.81]
+
+[[body]]
+name = "ball"
+kind = "rigid"
+mass = 2.0
+shape = { type = "sphere", radius = 0.01 }
+position = [0.0, 0.0, 1.0]
+
+[[body]]
+name = "brick"
+kind = "rigid"
+mass = 1.0
+shape = { type = "box", half_extents = [0.1, 0.05, 0.02] }
+position = [0.5, 0.0, 1.0]
+"#;
+
+fn rigid_broken(from: &str, to: &str) -> (String, usize, usize, String) {
+    assert!(RIGID_GOOD.contains(from), "test setup: `{from}` not in the scenario");
+    first_error(&RIGID_GOOD.replacen(from, to, 1), to)
+}
+
+#[test]
+fn rigid_bodies_refuse_bad_input_where_it_is_written() {
+    common::scene(RIGID_GOOD);
+    let mut bad = Vec::new();
+    for (from, to, at, key, words) in [
+        ("mass = 2.0", "mass = 0.0", (9, 8), "body[0].mass", "mass must be a positive number, got 0"),
+        ("mass = 2.0", "mass = -2.0", (9, 8), "body[0].mass", "mass must be a positive number, got -2"),
+        ("radius = 0.01", "radius = -0.01", (10, 37), "body[0].shape.radius", "radius must be a positive number"),
+        ("radius = 0.01", "radius = 0.0", (10, 37), "body[0].shape.radius", "radius must be a positive number"),
+        (
+            "half_extents = [0.1, 0.05, 0.02]",
+            "half_extents = [0.1, 0.0, 0.02]",
+            (17, 40),
+            "body[1].shape.half_extents",
+            "every half-extent must be a positive number",
+        ),
+        ("type = \"sphere\"", "type = \"cone\"", (10, 18), "body[0].shape.type", "unknown rigid shape type `cone`"),
+        (
+            "type = \"sphere\", radius = 0.01",
+            "type = \"convex\", points = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]]",
+            (10, 37),
+            "body[0].shape.points",
+            "no volume",
+        ),
+        (
+            "type = \"sphere\", radius = 0.01",
+            "type = \"convex\", points = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]",
+            (10, 37),
+            "body[0].shape.points",
+            "at least 4 points",
+        ),
+        (
+            "radius = 0.01",
+            "center = [0.0, 0.0, 0.0], radius = 0.01",
+            (10, 37),
+            "body[0].shape.center",
+            "does not use `center`",
+        ),
+        ("mass = 1.0", "mass = 1.0\nspacing = 0.01", (17, 11), "body[1].spacing", "takes no `spacing`"),
+        ("mass = 1.0\n", "", (13, 1), "body[1]", "needs a `mass` or a `material`"),
+        ("mass = 1.0", "mass = 1.0\nfix = [\"x\", \"rw\"]", (17, 13), "body[1].fix", "unknown held component `rw`"),
+        // the brick's end reaches x = 0.4; the ball moved to 0.395 touches it
+        (
+            "position = [0.0, 0.0, 1.0]",
+            "position = [0.395, 0.0, 1.0]",
+            (18, 12),
+            "body[1].position",
+            "rigid bodies `ball` and `brick` overlap at t = 0",
+        ),
+    ] {
+        let (msg, line, col, k) = rigid_broken(from, to);
+        if (line, col, k.as_str()) != (at.0, at.1, key) || !msg.contains(words) {
+            bad.push(format!("{to}: got {line}:{col} {k}: {msg}"));
+        }
+    }
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+    // rigid keys on another kind, and a plane naming a rigid body
+    let (msg, _, _, key) = broken("spacing = 0.1", "spacing = 0.1\nangular_velocity = [0.0, 0.0, 1.0]");
+    assert_eq!(key, "body[0].angular_velocity", "{msg}");
+    assert!(msg.contains("`angular_velocity` applies to rigid bodies only"), "{msg}");
+    let plane = "\n[[plane]]\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\nbodies = [\"ball\"]\n";
+    let (msg, _, _, key) = first_error(&format!("{RIGID_GOOD}{plane}"), "a plane on a rigid body");
+    assert_eq!(key, "plane[0].bodies", "{msg}");
+    assert!(msg.contains("`ball` is a rigid body"), "{msg}");
 }

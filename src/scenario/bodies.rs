@@ -54,7 +54,22 @@ pub fn build<'s>(
             }
         }
         let factor = settings.preset().map_or(1.0, |p| p.spacing_factor);
-        let spacing = c.positive(&bs.spacing, "spacing").map(|s| s * factor);
+        let needs_spacing = own.is_none_or(|i| physics[i].needs_spacing());
+        let spacing = match &bs.spacing {
+            Some(s) if needs_spacing => c.positive(s, "spacing").map(|s| s * factor),
+            Some(s) => {
+                c.err(
+                    format!("a `{}` body takes no `spacing` (it has no particles to space)", bs.kind.get_ref()),
+                    span(s),
+                );
+                None
+            }
+            None if needs_spacing => {
+                c.err(format!("a `{}` body needs a `spacing`", bs.kind.get_ref()), span(b));
+                None
+            }
+            None => None,
+        };
         let Some(i) = own else {
             continue;
         };

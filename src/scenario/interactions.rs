@@ -128,9 +128,26 @@ pub fn planes(cx: &mut StageCx, specs: &[Spanned<PlaneSpec>], moving: &[usize], 
                 None
             }
         };
+        // a plane stops particles: a rigid body's one particle is its centre, not its surface, so rigid
+        // bodies meet planes only through contact (a later stage)
+        let rigid = |b: usize| cx.world.bodies[b].kind == sph_core::world::BodyKind::Rigid;
         let bodies = match &ps.bodies {
-            None => Some(moving.to_vec()),
-            Some(list) => list.get_ref().iter().map(|n| cx.refs.resolve(c, cx.world, n)).collect::<Option<Vec<_>>>(),
+            None => Some(moving.iter().copied().filter(|&b| !rigid(b)).collect()),
+            Some(list) => list
+                .get_ref()
+                .iter()
+                .map(|n| {
+                    let b = cx.refs.resolve(c, cx.world, n)?;
+                    if rigid(b) {
+                        c.err(
+                            format!("planes stop particles; `{}` is a rigid body (no plane contact yet)", n.get_ref()),
+                            span(n),
+                        );
+                        return None;
+                    }
+                    Some(b)
+                })
+                .collect::<Option<Vec<_>>>(),
         };
         let (Some(point), Some(normal), Some(e), Some(bodies)) = (point, normal, e, bodies) else {
             continue;

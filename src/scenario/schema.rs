@@ -9,7 +9,7 @@
 use super::interactions::{LoadDefaults, PlaneDefaults};
 use super::keys::with_defaults;
 pub use super::keys::Spanned;
-use super::physics::{fluid, shell, wall};
+use super::physics::{fluid, rigid, shell, wall};
 use super::probes::ProbeDefaults;
 use super::settings::SimulationDefaults;
 use super::shapes::ShapeDefaults;
@@ -126,6 +126,8 @@ crate::grouped_table! {
         pub fluid: fluid::FluidBodyKeys,
         /// Keys of shell bodies.
         pub shell: shell::ShellBodyKeys,
+        /// Keys of rigid bodies.
+        pub rigid: rigid::RigidBodyKeys,
     }
 }
 
@@ -134,12 +136,13 @@ crate::key_group! {
     pub struct BodyBase {
         /// Unique, no `/`; names the body's group in the output.
         pub name: Spanned<String>,
-        /// "particles", "fluid", "wall" or "shell".
+        /// "particles", "fluid", "wall", "shell" or "rigid".
         pub kind: Spanned<String>,
         /// A `[[material]]` name (optional for walls).
         pub material: Option<Spanned<String>>,
-        /// Initial inter-particle spacing Δx (m), > 0 (times the quality's factor).
-        pub spacing: Spanned<f64>,
+        /// Initial inter-particle spacing Δx (m), > 0 (times the quality's factor); required except on rigid
+        /// bodies, which take none.
+        pub spacing: Option<Spanned<f64>>,
         /// The particle generator.
         pub shape: Spanned<ShapeSpec>,
         /// Initial velocity of every particle (m/s, a vector; not on walls).
@@ -203,6 +206,10 @@ pub struct ShapeSpec {
     pub sector: Option<Numbers>,
     /// Shell cylinder: close both ends with flat discs.
     pub caps: Option<Spanned<bool>>,
+    /// Rigid box: the half-extents along x, y, z (m), each > 0.
+    pub half_extents: Option<Numbers>,
+    /// Rigid convex: the points whose convex hull is the body (m; at least 4, not in one plane).
+    pub points: Option<Spanned<Vec<Numbers>>>,
 }
 
 /// An axis-aligned box.

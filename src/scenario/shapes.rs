@@ -292,7 +292,7 @@ impl Default for ShapeDefaults {
 }
 
 /// The keys of a shape table that are present, with their spans.
-pub fn shape_keys(spec: &ShapeSpec) -> [(&'static str, Option<Range<usize>>); 16] {
+pub fn shape_keys(spec: &ShapeSpec) -> [(&'static str, Option<Range<usize>>); 18] {
     [
         ("min", spec.min.given()),
         ("max", spec.max.given()),
@@ -310,6 +310,8 @@ pub fn shape_keys(spec: &ShapeSpec) -> [(&'static str, Option<Range<usize>>); 16
         ("twist", spec.twist.given()),
         ("sector", spec.sector.given()),
         ("caps", spec.caps.given()),
+        ("half_extents", spec.half_extents.given()),
+        ("points", spec.points.given()),
     ]
 }
 

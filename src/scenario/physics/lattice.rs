@@ -28,7 +28,7 @@ pub fn body(cx: &mut BodyCx, input: &BodyInput, kind: BodyKind) -> Option<(Body,
     if estimate + cx.total as f64 > max as f64 {
         c.err_help(
             format!("this spacing would generate about {estimate:.2e} particles, beyond max_particles = {max}"),
-            span(&bs.spacing),
+            bs.spacing.as_ref().and_then(span),
             "raise the spacing, or raise [simulation] max_particles if the machine has the memory",
         );
         return None;

@@ -22,6 +22,7 @@
 pub mod ballistic;
 pub mod fluid;
 pub mod lattice;
+pub mod rigid;
 pub mod shell;
 pub mod wall;
 
@@ -42,6 +43,7 @@ pub fn registry<'s>() -> Vec<Box<dyn Physics<'s> + 's>> {
         Box::new(fluid::Fluid::default()),
         Box::new(wall::Wall::default()),
         Box::new(shell::Shell::default()),
+        Box::new(rigid::Rigid::default()),
     ]
 }
 
@@ -131,6 +133,11 @@ pub trait Physics<'s> {
 
     /// Whether its bodies need a `material` (without one: density 1 and no material keys).
     fn needs_material(&self) -> bool {
+        true
+    }
+
+    /// Whether its bodies are filled at a `spacing` (those that take none refuse it).
+    fn needs_spacing(&self) -> bool {
         true
     }
 
