@@ -78,6 +78,9 @@ impl std::fmt::Display for RunSummary {
             "  energy [J]: kinetic {:.6e}, internal {:.6e}, dissipated {:.6e}, external work {:.6e}",
             e.kinetic, e.internal, e.dissipated, e.external_work
         )?;
+        if e.fracture != 0.0 {
+            writeln!(f, "  fracture energy (stored energy released by broken links) {:.6e} J", e.fracture)?;
+        }
         writeln!(f, "  energy balance error {:.3e} J ({:.3e} relative)", self.balance_error, self.balance_error_rel)?;
         if self.groups.len() > 1 {
             for g in &self.groups {
@@ -255,7 +258,9 @@ impl EnergyTracker {
     fn observe(&mut self, e: &Energies) {
         let b = e.balance();
         self.initial.get_or_insert(b);
-        self.scale = self.scale.max(e.kinetic.abs() + e.internal.abs() + e.dissipated.abs() + e.external_work.abs());
+        self.scale = self
+            .scale
+            .max(e.kinetic.abs() + e.internal.abs() + e.dissipated.abs() + e.fracture.abs() + e.external_work.abs());
     }
     fn error(&self, e: &Energies) -> f64 {
         e.balance() - self.initial.unwrap_or(e.balance())

@@ -19,6 +19,8 @@
 //!   ([`schedule::Subcycle`]) that take k steps inside each main step;
 //! - [`ballistic`]: the first physics stages (uniform gravity, body loads, rigid planes, fixed components),
 //!   real enough to test the whole pipeline against exact solutions;
+//! - [`links`]: breakable links between the particles of a body (the failure criterion of eq. 23), their
+//!   damage and fragments;
 //! - [`motion`]: prescribed translation of a fixed body over a time window (moving walls: gates, pistons).
 //!
 //! Physics crates (`sph-fsi`, `sph-shell`) add their own stages and per-body data; a scene only schedules the
@@ -39,6 +41,7 @@ pub mod ballistic;
 pub mod correction;
 pub mod grid;
 pub mod kernel;
+pub mod links;
 pub mod motion;
 pub mod particles;
 pub mod reduce;

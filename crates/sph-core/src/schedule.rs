@@ -36,13 +36,15 @@ pub struct Energies {
     pub kinetic: f64,
     pub internal: f64,
     pub dissipated: f64,
+    /// Stored energy released by fracture (0 without it).
+    pub fracture: f64,
     pub external_work: f64,
 }
 
 impl Energies {
-    /// kinetic + internal + dissipated − external work: constant for a consistent scheme.
+    /// kinetic + internal + dissipated + fracture − external work: constant for a consistent scheme.
     pub fn balance(&self) -> f64 {
-        self.kinetic + self.internal + self.dissipated - self.external_work
+        self.kinetic + self.internal + self.dissipated + self.fracture - self.external_work
     }
 }
 
@@ -499,6 +501,7 @@ impl Schedule {
             kinetic: world.kinetic_energy() + share.kinetic,
             internal: share.internal,
             dissipated: share.dissipated,
+            fracture: share.fracture,
             external_work: share.external_work,
         }
     }

@@ -75,6 +75,8 @@ pub struct EnergyShare {
     pub internal: f64,
     /// Energy removed irreversibly (viscosity, inelastic contact, plastic work).
     pub dissipated: f64,
+    /// Stored energy released when the material is cut (broken links, refitted supports).
+    pub fracture: f64,
     /// Work done on the system by external loads and gravity.
     pub external_work: f64,
 }
@@ -84,6 +86,7 @@ impl std::ops::AddAssign for EnergyShare {
         self.kinetic += o.kinetic;
         self.internal += o.internal;
         self.dissipated += o.dissipated;
+        self.fracture += o.fracture;
         self.external_work += o.external_work;
     }
 }

@@ -1,11 +1,13 @@
 //! A shell body: its per-particle state ([`ShellData`]: frames, rotations, rotary inertia, areas, thickness,
 //! the triangles of the particle mesh, and the committed history of the constitutive law), how one is built
-//! from a mesh ([`shell_body`]), and why building can fail ([`ShellError`]).
+//! from a mesh ([`shell_body`], with its link set when the material breaks), and why building can fail
+//! ([`ShellError`]).
 
 use crate::constitutive::PointHistory;
 use crate::material::ShellParams;
 use crate::mls;
 use rayon::prelude::*;
+use sph_core::links::Links;
 use sph_core::particles::{first_bad, FieldMut, FieldRef, ParticleSet};
 use sph_core::world::{Body, BodyData, BodyKind};
 use sph_core::{Mat3, Vec3};
@@ -136,6 +138,10 @@ pub fn shell_body(
     let mut body = Body::new(name, BodyKind::Shell, particles, spacing);
     body.smoothing_length = params.smoothing_ratio * spacing;
     body.insert(data);
+    if let Some(f) = &params.fracture {
+        // the links: the particle mesh's edges, built once on the initial surface
+        body.insert(Links::from_triangles(&mesh.triangles, &mesh.position, f.strain));
+    }
     Ok(body)
 }
 

@@ -63,6 +63,15 @@ pub struct Plasticity {
     pub rate: Option<CowperSymonds>,
 }
 
+/// Fracture of a shell material by link breaking (the paper's eq. 23; `docs/theory/shell.md`, "Fracture"):
+/// the link between two neighbouring particles (an edge of the particle mesh) breaks, for good, once its
+/// length exceeds (1 + ε_R) times its initial length.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fracture {
+    /// The failure strain ε_R (> 0; the paper uses 0.3).
+    pub strain: f64,
+}
+
 /// How the rotary inertia is set.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum RotaryInertia {
@@ -108,6 +117,8 @@ pub struct ShellParams {
     pub hourglass: f64,
     /// The plastic behaviour of the material (`None`: linear elastic).
     pub plasticity: Option<Plasticity>,
+    /// Link breaking (`None`: the material never breaks, and no link set is built).
+    pub fracture: Option<Fracture>,
 }
 
 impl ShellParams {
@@ -125,6 +136,7 @@ impl ShellParams {
             relaxation_masses: false,
             hourglass: 0.0,
             plasticity: None,
+            fracture: None,
         }
     }
     /// Transverse shear wave speed with the stabilised modulus.

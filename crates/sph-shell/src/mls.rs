@@ -46,6 +46,12 @@ pub const MAX_CONDITION: f64 = 1e8;
 
 /// Shape functions of every input neighbour at ξ = 0, in input order.
 pub fn shape_functions(inputs: &[MlsInput]) -> Result<Vec<Shape>, MlsError> {
+    shape_functions_within(inputs, MAX_CONDITION)
+}
+
+/// The same, refused above the condition number `max_condition` (a neighbour of weight and weight
+/// gradient 0 gets Φ = 0 and ∇Φ = 0 exactly and does not enter the fit: the refit of a cut support).
+pub fn shape_functions_within(inputs: &[MlsInput], max_condition: f64) -> Result<Vec<Shape>, MlsError> {
     let weighted = inputs.iter().filter(|n| n.w > 0.0).count();
     if weighted < 3 {
         return Err(MlsError::TooFew(weighted));
@@ -70,7 +76,7 @@ pub fn shape_functions(inputs: &[MlsInput]) -> Result<Vec<Shape>, MlsError> {
     let cond = if lo > 0.0 { hi / lo } else { f64::INFINITY };
     // written so that a NaN condition number is refused too
     #[allow(clippy::neg_cmp_op_on_partial_ord)]
-    if !(cond < MAX_CONDITION) {
+    if !(cond < max_condition) {
         return Err(MlsError::Degenerate(cond));
     }
     let ainv = a.try_inverse().ok_or(MlsError::Degenerate(cond))?;

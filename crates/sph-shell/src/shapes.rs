@@ -52,6 +52,38 @@ impl ShapeSearch {
     }
 }
 
+/// The MLS shape functions at `xp` (normal `np`) of the particles `js` (at initial positions `x0`), with
+/// those that `visible` rejects left out of the fit (their Φ and ∇Φ are 0): the refit of a stress point whose
+/// support a crack cuts. The weights are those of [`ShapeSearch::at`] (cubic spline of length `h`).
+pub(crate) fn refit(
+    xp: Vec3,
+    np: &Vec3,
+    js: &[u32],
+    x0: &[Vec3],
+    h: f64,
+    visible: impl Fn(usize, [f64; 2]) -> bool,
+    max_condition: f64,
+) -> Result<Vec<Shape>, mls::MlsError> {
+    let (t1, t2) = tangent_frame(np);
+    let kernel = Kernel::new(KernelKind::CubicSpline, 2);
+    let inputs: Vec<MlsInput> = js
+        .iter()
+        .enumerate()
+        .map(|(k, &j)| {
+            let dx = x0[j as usize] - xp;
+            let r = dx.norm();
+            let xi = [dx.dot(&t1), dx.dot(&t2)];
+            if !visible(k, xi) {
+                return MlsInput { xi, w: 0.0, dw: [0.0; 2] };
+            }
+            let dwdr = kernel.dw_dr(r, h);
+            let dw = if r > 0.0 { [-dwdr * xi[0] / r, -dwdr * xi[1] / r] } else { [0.0; 2] };
+            MlsInput { xi, w: kernel.w(r, h), dw }
+        })
+        .collect();
+    mls::shape_functions_within(&inputs, max_condition)
+}
+
 /// Transposes a CSR list (row r holds entries start[r]..start[r+1], entry e in column `column(e)`) into, for
 /// each of the `n` columns, its (row, entry) pairs in row order.
 pub(crate) fn transpose(start: &[u32], column: impl Fn(usize) -> u32, n: usize) -> (Vec<u32>, Vec<(u32, u32)>) {

@@ -41,9 +41,11 @@ use crate::kinematics::{
     strain_bending, strain_membrane, strain_rates, strains, sym, Entry, Kin, Reference,
 };
 use crate::material::ShellParams;
-use crate::shapes::{transpose, ShapeSearch};
+use crate::mls::Shape;
+use crate::shapes::{refit, transpose, ShapeSearch};
 use nalgebra::{Matrix2, Vector2};
 use rayon::prelude::*;
+use sph_core::links::Links;
 use sph_core::particles::ParticleSet;
 use sph_core::stage::{Access, EnergyShare, Phase, SimError, Stage, StepCtx, StepLimit};
 use sph_core::world::{BodyId, World};
@@ -118,7 +120,36 @@ pub struct ShellStage {
     /// The largest in-plane stretch factor max(λ_max, 1/λ_min) over the stress points at the last
     /// evaluation (see [`stretch_factor_squared`]).
     stretch_factor: f64,
+    /// Link breaking and the refits it causes (`None` without fracture: the passes then pay nothing).
+    fracture: Option<Box<FractureState>>,
 }
+
+/// What a breaking shell keeps beside its stress points (`docs/theory/shell.md`, "Fracture").
+#[derive(Clone, Debug)]
+struct FractureState {
+    /// Each stress point's site and normal on the initial surface, for its refits.
+    sites: Vec<(Vec3, Vec3)>,
+    /// MLS smoothing length.
+    h: f64,
+    /// Whether each stress point still has a well-posed support (an inactive one carries no stress).
+    active: Vec<bool>,
+    /// Stored energy released by the refits so far, J.
+    energy: f64,
+    /// Refits done and stress points switched off so far.
+    refits: usize,
+    switched_off: usize,
+}
+
+/// Half the length of the crack that a broken link opens, as a fraction of the link's length: the crack is
+/// the piece of the link's perpendicular bisector centred on its midpoint, a little longer than the link so
+/// that the cracks of the links of one row of cells overlap.
+const CRACK_HALF_LENGTH: f64 = 0.55;
+
+/// A refitted support is switched off above this condition number of its (scaled) moment matrix.
+const REFIT_CONDITION: f64 = 1e3;
+
+/// A refitted support is switched off when it sees fewer particles than this.
+const REFIT_MIN_PARTICLES: usize = 6;
 
 impl std::fmt::Debug for ShellStage {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -166,13 +197,8 @@ fn stress_point_supports(
             let (js, shapes) = search.at(xp, &np, p)?;
             let entries: Vec<Entry> =
                 js.iter().zip(&shapes).map(|(&particle, &shape)| Entry { particle, shape }).collect();
-            let k = interpolate(&entries, x0, n0);
-            let g = Matrix2::new(k.a[0].dot(&k.a[0]), k.a[0].dot(&k.a[1]), k.a[1].dot(&k.a[0]), k.a[1].dot(&k.a[1]));
-            let eig = g.symmetric_eigen();
-            let lambda = eig.eigenvectors
-                * Matrix2::from_diagonal(&eig.eigenvalues.map(|v| 1.0 / v.sqrt()))
-                * eig.eigenvectors.transpose();
-            Ok((entries, Reference { a: k.a, d: k.d, da: k.da, lambda }))
+            let reference = reference_of(&entries, x0, n0);
+            Ok((entries, reference))
         })
         .collect();
     let mut start = vec![0u32];
@@ -185,6 +211,24 @@ fn stress_point_supports(
         reference.push(rf);
     }
     Ok(Supports { start, entries, reference })
+}
+
+/// A stress point's reference quantities from its support's shape functions on the initial surface.
+fn reference_of(entries: &[Entry], x0: &[Vec3], n0: &[Vec3]) -> Reference {
+    let k = interpolate(entries, x0, n0);
+    let g = Matrix2::new(k.a[0].dot(&k.a[0]), k.a[0].dot(&k.a[1]), k.a[1].dot(&k.a[0]), k.a[1].dot(&k.a[1]));
+    let eig = g.symmetric_eigen();
+    let lambda = eig.eigenvectors
+        * Matrix2::from_diagonal(&eig.eigenvalues.map(|v| 1.0 / v.sqrt()))
+        * eig.eigenvectors.transpose();
+    Reference { a: k.a, d: k.d, da: k.da, lambda }
+}
+
+/// Whether the segments (p₁, p₂) and (q₁, q₂) of a plane cross at a point inside both (touching or
+/// collinear segments do not cross).
+fn crosses(p1: [f64; 2], p2: [f64; 2], q1: [f64; 2], q2: [f64; 2]) -> bool {
+    let orient = |a: [f64; 2], b: [f64; 2], c: [f64; 2]| (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+    orient(p1, p2, q1) * orient(p1, p2, q2) < 0.0 && orient(q1, q2, p1) * orient(q1, q2, p2) < 0.0
 }
 
 impl Nodal {
@@ -240,6 +284,27 @@ impl ShellStage {
             b.get::<ShellData>().ok_or_else(|| ShellError::Invalid(format!("body `{}` is not a shell", b.name)))?;
         let (x0, n0) = (&data.initial_position, &data.normal0);
         let pts = stress_point_sites(data, params.stress_points);
+        let fracture = match params.fracture {
+            None => None,
+            Some(_) if b.get::<Links>().is_none() => {
+                return Err(ShellError::Invalid(format!("shell `{}` breaks but has no link set", b.name)));
+            }
+            Some(_) if params.hourglass > 0.0 => {
+                return Err(ShellError::Invalid(
+                    "fracture with the director hourglass control is not supported yet (its nodal \
+                     interpolation is not refitted): set hourglass = 0"
+                        .into(),
+                ));
+            }
+            Some(_) => Some(Box::new(FractureState {
+                sites: pts.iter().map(|p| (p.0, p.1)).collect(),
+                h: params.smoothing_ratio * b.spacing,
+                active: vec![true; pts.len()],
+                energy: 0.0,
+                refits: 0,
+                switched_off: 0,
+            })),
+        };
         let search = ShapeSearch::new(x0, params.smoothing_ratio * b.spacing)?;
         let Supports { start, entries, reference } = stress_point_supports(&pts, &search, x0, n0)?;
         // transpose: particle → (stress point, entry)
@@ -278,6 +343,7 @@ impl ShellStage {
             curvature,
             current_curvature: curvature,
             stretch_factor: 1.0,
+            fracture,
         })
     }
 
@@ -370,6 +436,7 @@ impl ShellStage {
         let bend = elastic.bending_factor();
         let viscosity = self.viscosity.as_ref().map(|v| v.coefficients());
         let track_curvature = self.params.relaxation_masses;
+        let active = self.fracture.as_ref().map(|f| &f.active[..]);
         let plane = |m: &Matrix2<f64>| {
             Matrix2::new(
                 m[(0, 0)] + nu * m[(1, 1)],
@@ -379,6 +446,10 @@ impl ShellStage {
             ) * cm
         };
         self.flux.par_iter_mut().enumerate().with_min_len(256).for_each(|(p, out)| {
+            if active.is_some_and(|a| !a[p]) {
+                *out = Flux::default();
+                return;
+            }
             let es = &entries[start[p] as usize..start[p + 1] as usize];
             let k = interpolate(es, x, dir);
             let r = &reference[p];
@@ -445,8 +516,13 @@ impl ShellStage {
         let with_rates = viscosity.is_some() || law.needs_rates();
         let track_curvature = self.params.relaxation_masses;
         let width = law.history().len();
+        let active = self.fracture.as_ref().map(|f| &f.active[..]);
         self.flux.par_iter_mut().zip(self.trial.par_chunks_mut(self.stride)).enumerate().with_min_len(256).for_each(
             |(p, (out, trial))| {
+                if active.is_some_and(|a| !a[p]) {
+                    *out = Flux::default();
+                    return;
+                }
                 let es = &entries[start[p] as usize..start[p + 1] as usize];
                 let k = interpolate(es, x, dir);
                 let r = &reference[p];
@@ -594,6 +670,129 @@ impl ShellStage {
         self.dissipated
     }
 
+    /// Fracture, at the start of a force evaluation (positions at t_{n+1}): checks the body's links
+    /// (eq. 23); the stress points with an end of a newly broken link in their support drop the particles
+    /// that the cracks hide from them and are refitted, or switched off when what they still see gives no
+    /// well-posed fit. The stored energy that the refits release (the strain energy of these points in this
+    /// configuration before minus after) is booked as fracture energy.
+    fn break_links(&mut self, world: &mut World, time: f64) {
+        let body = &mut world.bodies[self.body];
+        let newly = body
+            .components
+            .get_mut::<Links>()
+            .expect("a breaking shell has links")
+            .update(&body.particles.position, time);
+        if newly.is_empty() {
+            return;
+        }
+        let body = &world.bodies[self.body];
+        let (links, data) = (body.get::<Links>().expect("links"), body.get::<ShellData>().expect("shell data"));
+        let mut pts: Vec<u32> = Vec::new();
+        for &k in &newly {
+            for i in links.pair(k as usize) {
+                let i = i as usize;
+                pts.extend(self.adj[self.adj_start[i] as usize..self.adj_start[i + 1] as usize].iter().map(|a| a.0));
+            }
+        }
+        pts.sort_unstable();
+        pts.dedup();
+        let fr = self.fracture.as_ref().expect("fracture state");
+        pts.retain(|&p| fr.active[p as usize]);
+        let before = reduce::sum(pts.len(), |k| self.point_energy(pts[k] as usize, &body.particles, data));
+        let refits: Vec<Option<(Vec<Shape>, Reference)>> =
+            pts.par_iter().map(|&p| self.refit_point(p as usize, links, data)).collect();
+        let fr = self.fracture.as_mut().expect("fracture state");
+        for (&p, r) in pts.iter().zip(refits) {
+            let p = p as usize;
+            let es = &mut self.entries[self.start[p] as usize..self.start[p + 1] as usize];
+            match r {
+                Some((shapes, reference)) => {
+                    for (e, s) in es.iter_mut().zip(shapes) {
+                        e.shape = s;
+                    }
+                    self.reference[p] = reference;
+                }
+                None => {
+                    for e in es.iter_mut() {
+                        e.shape = Shape::default();
+                    }
+                    fr.active[p] = false;
+                    fr.switched_off += 1;
+                }
+            }
+        }
+        fr.refits += pts.len();
+        let after = reduce::sum(pts.len(), |k| self.point_energy(pts[k] as usize, &body.particles, data));
+        self.fracture.as_mut().expect("fracture state").energy += before - after;
+    }
+
+    /// The stored energy of stress point `p` in the current configuration (× its weight; 0 when inactive),
+    /// through the law with the committed history.
+    fn point_energy(&self, p: usize, particles: &ParticleSet, data: &ShellData) -> f64 {
+        if self.fracture.as_ref().is_some_and(|f| !f.active[p]) {
+            return 0.0;
+        }
+        let es = &self.entries[self.start[p] as usize..self.start[p + 1] as usize];
+        let (x, dir) = (&particles.position, &data.director);
+        let k = interpolate(es, x, dir);
+        let r = &self.reference[p];
+        let strain = strains(&k, r);
+        let rate =
+            self.law.needs_rates().then(|| strain_rates(es, &particles.velocity, &data.angular_velocity, dir, &k, r));
+        let input = PointInput { strain: &strain, rate: rate.as_ref(), dt: 0.0 };
+        let mut trial = vec![0.0; self.law.history().len()];
+        let response = self.law.evaluate(&input, data.history.point(p), &mut trial);
+        response.energy.iter().sum::<f64>() * self.area[p]
+    }
+
+    /// Stress point `p`'s shape functions refitted on what it still sees of its support, and its reference
+    /// quantities; `None` when that is no well-posed MLS fit. Particle j is hidden from p when the segment
+    /// from p to j crosses the crack of a broken link (the segment of the link's perpendicular bisector of
+    /// half-length [`CRACK_HALF_LENGTH`] × its length) with an end in p's support, all in p's initial
+    /// tangent plane.
+    fn refit_point(&self, p: usize, links: &Links, data: &ShellData) -> Option<(Vec<Shape>, Reference)> {
+        let fr = self.fracture.as_ref().expect("fracture state");
+        let (x0, n0) = (&data.initial_position, &data.normal0);
+        let es = &self.entries[self.start[p] as usize..self.start[p + 1] as usize];
+        let (xp, np) = fr.sites[p];
+        let (t1, t2) = crate::kinematics::tangent_frame(&np);
+        let proj = |v: Vec3| [v.dot(&t1), v.dot(&t2)];
+        let mut broken: Vec<u32> = es
+            .iter()
+            .flat_map(|e| links.links_of(e.particle as usize))
+            .copied()
+            .filter(|&l| links.is_broken(l as usize))
+            .collect();
+        broken.sort_unstable();
+        broken.dedup();
+        let cracks: Vec<([f64; 2], [f64; 2])> = broken
+            .iter()
+            .map(|&l| {
+                let [a, b] = links.pair(l as usize).map(|i| x0[i as usize]);
+                let (m, d) = (proj((a + b) * 0.5 - xp), proj(b - a));
+                let u = [-d[1] * CRACK_HALF_LENGTH, d[0] * CRACK_HALF_LENGTH];
+                ([m[0] - u[0], m[1] - u[1]], [m[0] + u[0], m[1] + u[1]])
+            })
+            .collect();
+        let visible = |_: usize, q: [f64; 2]| !cracks.iter().any(|&(c1, c2)| crosses([0.0; 2], q, c1, c2));
+        let js: Vec<u32> = es.iter().map(|e| e.particle).collect();
+        let shapes = refit(xp, &np, &js, x0, fr.h, visible, REFIT_CONDITION).ok()?;
+        if shapes.iter().filter(|s| s.phi != 0.0).count() < REFIT_MIN_PARTICLES {
+            return None;
+        }
+        let entries: Vec<Entry> = js.iter().zip(&shapes).map(|(&particle, &shape)| Entry { particle, shape }).collect();
+        Some((shapes, reference_of(&entries, x0, n0)))
+    }
+
+    /// Stress points switched off by fracture so far (0 without fracture).
+    pub fn inactive_stress_points(&self) -> usize {
+        self.fracture.as_ref().map_or(0, |f| f.switched_off)
+    }
+    /// Stored energy released by fracture so far, J.
+    pub fn fracture_energy(&self) -> f64 {
+        self.fracture.as_ref().map_or(0.0, |f| f.energy)
+    }
+
     /// Stops the run on a non-finite rotation, angular velocity or thickness of this body, naming the first
     /// particle and field (the schedule's own check sees only the particle set).
     fn check_finite(&self, world: &World, time: f64) -> Result<(), SimError> {
@@ -733,6 +932,9 @@ impl Stage for ShellStage {
         self.check_finite(world, ctx.time)
     }
     fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
+        if self.fracture.is_some() {
+            self.break_links(world, ctx.time);
+        }
         self.evaluate(world, ctx.dt);
         Ok(())
     }
@@ -753,11 +955,12 @@ impl Stage for ShellStage {
         let w = &d.angular_velocity;
         let kinetic = reduce::sum(w.len(), |i| 0.5 * d.inertia[i] * w[i].norm_squared());
         let dissipated = self.dissipated + self.plastic_work;
-        EnergyShare { kinetic, internal: self.energy.iter().sum(), dissipated, external_work: 0.0 }
+        let fracture = self.fracture.as_ref().map_or(0.0, |f| f.energy);
+        EnergyShare { kinetic, internal: self.energy.iter().sum(), dissipated, fracture, external_work: 0.0 }
     }
-    fn monitors(&self, _world: &World) -> Vec<(String, f64)> {
+    fn monitors(&self, world: &World) -> Vec<(String, f64)> {
         let n = &self.name;
-        vec![
+        let mut m = vec![
             (format!("{n}:strain_membrane"), self.energy[0]),
             (format!("{n}:strain_shear"), self.energy[1]),
             (format!("{n}:strain_bending"), self.energy[2]),
@@ -766,7 +969,16 @@ impl Stage for ShellStage {
             (format!("{n}:plastic_work"), self.plastic_work),
             (format!("{n}:max_plastic_strain"), self.max_plastic_strain),
             (format!("{n}:rotation_orthonormality_error"), self.orthonormality),
-        ]
+        ];
+        if let (Some(f), Some(links)) = (&self.fracture, world.bodies[self.body].get::<Links>()) {
+            m.extend([
+                (format!("{n}:broken_links"), links.broken_count() as f64),
+                (format!("{n}:fragments"), links.fragments() as f64),
+                (format!("{n}:fracture_energy"), f.energy),
+                (format!("{n}:inactive_stress_points"), f.switched_off as f64),
+            ]);
+        }
+        m
     }
 }
 

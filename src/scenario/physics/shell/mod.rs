@@ -2,6 +2,7 @@
 //! `[[material]]`, the `[body.shell]` table, the rotation and displacement control of its supports
 //! (`[[body.boundary]]`) and its own loads (`moment`, `pressure`, and `force` spread over the surface).
 
+mod fracture;
 mod loads;
 mod mesh;
 mod params;
@@ -33,6 +34,8 @@ crate::key_group! {
         pub shear_factor: Option<Spanned<f64>>,
         /// Shell only: elastoplastic behaviour (absent: linear elastic).
         pub plasticity: Option<Spanned<plasticity::PlasticitySpec>>,
+        /// Shell only: link breaking at a failure strain (absent: the material never breaks).
+        pub fracture: Option<Spanned<fracture::FractureSpec>>,
     }
 }
 
@@ -194,6 +197,18 @@ impl<'s> Physics<'s> for Shell {
                     body.kind.get_ref()
                 ),
                 span(p),
+                "give the shell its own material",
+            );
+        }
+        if let Some(f) = material.and_then(|m| m.shell.fracture.as_ref()) {
+            c.err_help(
+                format!(
+                    "the `fracture` of material `{}` applies to shells only, and body `{}` is a {}",
+                    material.map(|m| m.name.get_ref().as_str()).unwrap_or_default(),
+                    body.name.get_ref(),
+                    body.kind.get_ref()
+                ),
+                span(f),
                 "give the shell its own material",
             );
         }

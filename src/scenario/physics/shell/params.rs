@@ -47,6 +47,19 @@ pub(super) fn params(
     let inertia = rotary_inertia(c, ss);
     let plastic_preset = preset.map(|p| &p.plastic);
     let plasticity = m.shell.plasticity.as_ref().map(|p| super::plasticity::plasticity(c, p, plastic_preset));
+    let fracture = m.shell.fracture.as_ref().map(|f| super::fracture::fracture(c, f));
+    if let (Some(f), Some(h)) = (&m.shell.fracture, &ss.hourglass) {
+        if *h.get_ref() > 0.0 {
+            c.err_help(
+                format!(
+                    "material `{}` breaks, and fracture does not support the hourglass control yet",
+                    m.name.get_ref()
+                ),
+                span(h).or(span(f)),
+                "set hourglass = 0 (the default) on a breaking shell",
+            );
+        }
+    }
     let relaxation = relaxation(c, ss, &d)?;
     if let (Some(p), Some(Static::Newton { .. })) = (&m.shell.plasticity, &relaxation) {
         c.err_help(
@@ -81,6 +94,10 @@ pub(super) fn params(
     p.plasticity = match plasticity {
         None => None,
         Some(p) => Some(p?),
+    };
+    p.fracture = match fracture {
+        None => None,
+        Some(f) => Some(f?),
     };
     Some((p, relaxation))
 }

@@ -1,0 +1,268 @@
+//! Link breaking (the paper's eq. 23) through the whole shell stage: a free strip stretched by an initial
+//! velocity field breaks where its strain first reaches ε_R, and its halves fly apart with the momentum they
+//! had; the energy balance closes with the fracture share; the run stays stable after the break.
+
+mod common;
+
+use common::*;
+use sph_core::links::Links;
+use sph_core::Vec3;
+
+const LENGTH: f64 = 0.95;
+const SPACING: f64 = 0.05;
+const STRAIN: f64 = 0.1;
+
+/// A 0.95 × 0.2 m rubber-like strip (E = 1 MPa, ρ = 1000 kg/m³, h = 5 mm; membrane speed 33 m/s) at
+/// spacing 0.05 (20 × 5 particles), notched at mid-length (the two middle columns lose their edge particles:
+/// the neck is 3 particles wide), breaking at ε_R = 0.1. Written as an OBJ mesh into `dir`.
+fn notched_strip_mesh(dir: &std::path::Path) -> std::path::PathBuf {
+    let (nx, ny) = (20usize, 5usize);
+    let notch = |i: usize, j: usize| (i == 9 || i == 10) && (j == 0 || j == ny - 1);
+    let mut index = vec![0usize; nx * ny];
+    let mut obj = String::new();
+    let mut k = 0;
+    for i in 0..nx {
+        for j in 0..ny {
+            if !notch(i, j) {
+                k += 1;
+                index[i * ny + j] = k;
+                obj += &format!("v {} {} 0\n", i as f64 * SPACING, j as f64 * SPACING);
+            }
+        }
+    }
+    for i in 0..nx - 1 {
+        for j in 0..ny - 1 {
+            let [a, b, c, d] = [(i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1)];
+            for t in [[a, b, c], [a, c, d]] {
+                if t.iter().all(|&(i, j)| !notch(i, j)) {
+                    let v = t.map(|(i, j)| index[i * ny + j]);
+                    obj += &format!("f {} {} {}\n", v[0], v[1], v[2]);
+                }
+            }
+        }
+    }
+    let path = dir.join("notched.obj");
+    std::fs::write(&path, obj).unwrap();
+    path
+}
+
+fn strip(mesh: &std::path::Path) -> String {
+    format!(
+        r#"
+[simulation]
+end_time = 0.2
+output_interval = 0.2
+courant = 0.5
+
+[[material]]
+name = "rubber"
+density = 1000.0
+young = 1e6
+poisson = 0.3
+[material.fracture]
+strain = {STRAIN}
+
+[[body]]
+name = "strip"
+kind = "shell"
+material = "rubber"
+spacing = {SPACING}
+shape = {{ type = "file", path = "{}" }}
+[body.shell]
+thickness = 0.005
+[[body.boundary]]
+fix = ["z", "rx", "ry"]
+"#,
+        mesh.display()
+    )
+}
+
+/// Σ m v over the particles with `side(x₀)`.
+fn momentum(s: &fissure::scene::Scene, side: impl Fn(&Vec3) -> bool) -> Vec3 {
+    let b = &s.world.bodies[0];
+    let d = b.get::<sph_shell::ShellData>().unwrap();
+    (0..b.particles.len())
+        .filter(|&i| side(&d.initial_position[i]))
+        .map(|i| b.particles.velocity[i] * b.particles.mass[i])
+        .sum()
+}
+
+#[test]
+fn a_strip_in_tension_breaks_at_the_failure_strain_and_its_halves_fly_apart() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = scene(&strip(&notched_strip_mesh(dir.path())));
+    // stretched homogeneously at 2 v₀/L: the kinetic energy (v₀²/6 per unit mass) cannot strain the full
+    // section to ε_R (E ε_R²/2ρ), and the neck takes the strain
+    let v0 = 4.0;
+    let centre = 0.5 * LENGTH;
+    {
+        let b = &mut s.world.bodies[0];
+        for i in 0..b.particles.len() {
+            let x = b.particles.position[i].x;
+            b.particles.velocity[i] = Vec3::new(v0 * (x - centre) / centre, 0.0, 0.0);
+        }
+    }
+    s.init().unwrap();
+    let e0 = s.energies();
+    let p0 = momentum(&s, |_| true);
+    let scale = e0.kinetic;
+    // (strain a step before, at the break, where) and (when, left and right momentum)
+    let mut first_break: Option<(f64, f64, f64)> = None;
+    let mut separated: Option<(f64, Vec3, Vec3)> = None;
+    let (mut worst_p, mut worst_e) = (0.0f64, 0.0f64);
+    let left = |x: &Vec3| x.x < centre;
+    let right = |x: &Vec3| x.x > centre;
+    let mut vmax = 0.0f64;
+    let mut separated_into = 0;
+    while s.time() < 0.1 - 1e-12 {
+        let x_before = s.world.bodies[0].particles.position.clone();
+        s.step().unwrap();
+        let t = s.time();
+        let b = &s.world.bodies[0];
+        let links = b.get::<Links>().unwrap();
+        if first_break.is_none() && links.broken_count() > 0 {
+            // the strain of the first broken link at the break, and one step earlier
+            let k = (0..links.len()).find(|&k| links.is_broken(k)).unwrap();
+            let [i, j] = links.pair(k).map(|i| i as usize);
+            let l0 = links.rest_length(k);
+            let x = &b.particles.position;
+            let now = (x[i] - x[j]).norm() / l0 - 1.0;
+            let before = (x_before[i] - x_before[j]).norm() / l0 - 1.0;
+            let at = 0.5
+                * (b.get::<sph_shell::ShellData>().unwrap().initial_position[i].x
+                    + b.get::<sph_shell::ShellData>().unwrap().initial_position[j].x);
+            eprintln!("first break at t = {t:.4e} s, x₀ = {at:.4}: link strain {before:.5} → {now:.5} (ε_R {STRAIN})");
+            first_break = Some((before, now, at));
+        }
+        if separated.is_none() && links.fragments() >= 2 {
+            separated = Some((t, momentum(&s, left), momentum(&s, right)));
+            separated_into = links.fragments();
+        }
+        if std::env::var("FRACTURE_TRACE").is_ok() {
+            let e = s.energies();
+            eprintln!(
+                "t {t:.4e} broken {} fragments {} balance {:.4e} fracture {:.4e}",
+                links.broken_count(),
+                links.fragments(),
+                (e.balance() - e0.balance()) / scale,
+                e.fracture
+            );
+        }
+        let p = momentum(&s, |_| true);
+        worst_p = worst_p.max((p - p0).norm());
+        let e = s.energies();
+        worst_e = worst_e.max((e.balance() - e0.balance()).abs() / scale);
+        vmax = vmax.max(b.particles.velocity.iter().map(|v| v.norm()).fold(0.0, f64::max));
+    }
+    if std::env::var("FRACTURE_TRACE").is_ok() {
+        let b = &s.world.bodies[0];
+        let (links, d) = (b.get::<Links>().unwrap(), b.get::<sph_shell::ShellData>().unwrap());
+        for k in (0..links.len()).filter(|&k| links.is_broken(k)) {
+            let [i, j] = links.pair(k).map(|i| i as usize);
+            let (a, c) = (d.initial_position[i], d.initial_position[j]);
+            eprintln!("broken ({:.3},{:.3})-({:.3},{:.3}) at {:.4e}", a.x, a.y, c.x, c.y, links.break_time(k));
+        }
+    }
+    let (before, now, at) = first_break.expect("the strip breaks");
+    let (t_sep, pl, pr) = separated.expect("the strip separates");
+    let (pl1, pr1) = (momentum(&s, left), momentum(&s, right));
+    let e = s.energies();
+    let monitor = |name: &str| s.monitors().into_iter().find(|(n, _)| n == name).unwrap().1;
+    let pscale = momentum(&s, left).norm();
+    eprintln!(
+        "separated at t = {t_sep:.4e} s; halves' momentum then {:.6e}, {:.6e}, at the end {:.6e}, {:.6e} kg·m/s \
+         (changes {:.2e}, {:.2e} relative); total momentum drift {:.2e} relative; balance error {worst_e:.2e} of \
+         the initial kinetic energy; fracture energy {:.4e} J ({:.2e} of it), kinetic {:.4e}, internal {:.4e}, \
+         dissipated {:.4e}; broken links {}, fragments {}, inactive stress points {}; max speed {vmax:.3} m/s",
+        pl.x,
+        pr.x,
+        pl1.x,
+        pr1.x,
+        (pl1 - pl).norm() / pscale,
+        (pr1 - pr).norm() / pscale,
+        worst_p / pscale,
+        e.fracture,
+        e.fracture / scale,
+        e.kinetic,
+        e.internal,
+        e.dissipated,
+        monitor("shell:strip:broken_links"),
+        monitor("shell:strip:fragments"),
+        monitor("shell:strip:inactive_stress_points"),
+    );
+    // eq. 23: the link breaks in the step its strain passes ε_R
+    assert!(before <= STRAIN && now > STRAIN, "link strain {before} → {now}");
+    assert!(now - STRAIN < 0.01, "one step overshoots ε_R by {}", now - STRAIN);
+    // where the relief waves meet, to the spacing
+    assert!((at - centre).abs() <= SPACING, "broke at x₀ = {at}");
+    // two halves, flying apart with the momentum they had once separated; the total conserved to rounding
+    // (the crack faces later shed single particles: a particle whose stress points were switched off drifts
+    // from its half; the halves' momentum counts them)
+    assert!(separated_into == 2, "separated into {separated_into} fragments");
+    assert!(pl.x < 0.0 && pr.x > 0.0, "the halves fly apart: {pl:?} {pr:?}");
+    assert!(
+        (pl1 - pl).norm() < 1e-9 * pscale && (pr1 - pr).norm() < 1e-9 * pscale,
+        "{pl:?} → {pl1:?}, {pr:?} → {pr1:?}"
+    );
+    assert!(worst_p < 1e-12 * pscale, "momentum drift {worst_p:e}");
+    // the balance closes with the fracture share, which is a real part of it
+    assert!(e.fracture > 0.0, "fracture energy {}", e.fracture);
+    assert!(worst_e < 1e-2, "balance error {worst_e:e}");
+    // stable after the break: no particle faster than the stretching plus the crack faces' recoil, ε_R c
+    let c = (1e6f64 / (1000.0 * 0.91)).sqrt();
+    assert!(vmax < v0 + 2.0 * STRAIN * c, "max speed {vmax}");
+}
+
+#[test]
+fn a_nonpositive_fracture_strain_is_refused_where_it_is_written() {
+    for bad in ["0.0", "-0.3"] {
+        let dir = tempfile::tempdir().unwrap();
+        let text =
+            strip(&notched_strip_mesh(dir.path())).replace(&format!("strain = {STRAIN}"), &format!("strain = {bad}"));
+        let err = match fissure::scenario::load_str(&text, std::path::Path::new("test.toml")) {
+            Ok(_) => panic!("strain = {bad} accepted"),
+            Err(e) => e.to_string(),
+        };
+        assert!(err.contains("fracture strain must be a positive number"), "{err}");
+        assert!(err.contains(&format!("strain = {bad}")), "the error points at the key: {err}");
+    }
+}
+
+#[test]
+fn a_shell_that_does_not_break_has_no_link_set() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = strip(&notched_strip_mesh(dir.path())).replace(&format!("[material.fracture]\nstrain = {STRAIN}\n"), "");
+    let s = scene(&text);
+    assert!(s.world.bodies[0].get::<Links>().is_none());
+    assert!(!s.monitors().iter().any(|(n, _)| n.contains("broken_links")));
+    let fields: Vec<&str> = s.world.bodies[0].fields().into_iter().map(|f| f.0).collect();
+    assert!(!fields.contains(&"damage"), "{fields:?}");
+}
+
+#[test]
+fn breaking_does_not_depend_on_the_thread_count() {
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
+            let dir = tempfile::tempdir().unwrap();
+            let mut s = scene(&strip(&notched_strip_mesh(dir.path())));
+            let centre = 0.5 * LENGTH;
+            let b = &mut s.world.bodies[0];
+            for i in 0..b.particles.len() {
+                let x = b.particles.position[i].x;
+                b.particles.velocity[i] = Vec3::new(4.0 * (x - centre) / centre, 0.0, 0.0);
+            }
+            s.init().unwrap();
+            while s.time() < 0.03 - 1e-12 {
+                s.step().unwrap();
+            }
+            let b = &s.world.bodies[0];
+            let links = b.get::<Links>().unwrap();
+            let bits: Vec<u64> = b.particles.position.iter().flat_map(|x| x.iter().map(|c| c.to_bits())).collect();
+            let times: Vec<u64> = (0..links.len()).map(|k| links.break_time(k).to_bits()).collect();
+            (bits, times, s.energies().fracture.to_bits())
+        })
+    };
+    let one = run(1);
+    assert!(one.1.iter().any(|&t| f64::from_bits(t).is_finite()), "links break");
+    assert!(one == run(2), "1 and 2 threads differ");
+}
