@@ -19,6 +19,8 @@
 //!   ([`schedule::Subcycle`]) that take k steps inside each main step;
 //! - [`ballistic`]: the first physics stages (uniform gravity, body loads, rigid planes, fixed components),
 //!   real enough to test the whole pipeline against exact solutions;
+//! - [`links`]: breakable links between the particles of a body (the failure criterion of eq. 23), their
+//!   damage and fragments;
 //! - [`motion`]: prescribed translation of a fixed body over a time window (moving walls: gates, pistons);
 //! - [`rigid`]: rigid bodies (parry shapes: spheres, boxes, cylinders, convex hulls), one particle at the centre
 //!   of mass plus the orientation and angular momentum, rotated by a symplectic splitting.
@@ -41,6 +43,7 @@ pub mod ballistic;
 pub mod correction;
 pub mod grid;
 pub mod kernel;
+pub mod links;
 pub mod motion;
 pub mod particles;
 pub mod reduce;
