@@ -229,6 +229,20 @@ fn a_nonpositive_fracture_strain_is_refused_where_it_is_written() {
 }
 
 #[test]
+fn newton_statics_on_a_breaking_shell_are_refused() {
+    // Newton's load levels never check the links
+    let dir = tempfile::tempdir().unwrap();
+    let text =
+        strip(&notched_strip_mesh(dir.path())).replacen("[body.shell]\n", "[body.shell]\nrelaxation = \"newton\"\n", 1);
+    let err = match fissure::scenario::load_str(&text, std::path::Path::new("test.toml")) {
+        Ok(_) => panic!("newton on a breaking shell accepted"),
+        Err(e) => e,
+    };
+    assert_eq!(err.locations()[0].clone().unwrap().key, "body[0].shell.relaxation", "{err}");
+    assert!(err.to_string().contains("cannot break links"), "{err}");
+}
+
+#[test]
 fn a_shell_that_does_not_break_has_no_link_set() {
     let dir = tempfile::tempdir().unwrap();
     let text = strip(&notched_strip_mesh(dir.path())).replace(&format!("[material.fracture]\nstrain = {STRAIN}\n"), "");

@@ -69,6 +69,14 @@ pub(super) fn params(
         );
         return None;
     }
+    if let (Some(f), Some(Static::Newton { .. })) = (&m.shell.fracture, &relaxation) {
+        c.err_help(
+            format!("`relaxation = \"newton\"` cannot break links, and material `{}` breaks", m.name.get_ref()),
+            ss.relaxation.as_ref().and_then(span).or(span(f)),
+            "links are checked after each time step: run the breaking shell dynamically (relaxation = \"none\")",
+        );
+        return None;
+    }
     let dynamic = matches!(relaxation, Some(Static::Relax(_)));
     let masses = match &ss.relaxation_masses {
         None => dynamic,
