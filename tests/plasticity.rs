@@ -138,3 +138,44 @@ fn the_16_mpa_plate_coarse_balances_its_energy_and_stays_below_free_flight_of_it
     // membrane-dominated: both models reduce to plane-stress J2 of the membrane resultant
     assert!((w[0] / w[1] - 1.0).abs() < 0.02, "Ilyushin {} vs layered {}", w[0], w[1]);
 }
+
+#[test]
+fn a_layered_plate_writes_each_layers_plastic_strain_when_asked() {
+    let text = std::fs::read_to_string(repo_path("scenarios/shell_plate_16MPa.toml"))
+        .unwrap()
+        .replace("model = \"ilyushin\"", "model = \"layered\"\nlayer_output = true")
+        .replace("spacing = 0.05", "spacing = 0.1")
+        .replace("index = 220", "index = 60")
+        .replace("end_time = 0.003", "end_time = 0.0005");
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = scene(&text);
+    run(&mut s, dir.path(), "plate", None);
+    let d = s.world.bodies[0].get::<sph_shell::ShellData>().unwrap();
+    assert_eq!(
+        d.layer_names,
+        ["plastic_strain_l0", "plastic_strain_l1", "plastic_strain_l2", "plastic_strain_l3", "plastic_strain_l4"]
+    );
+    // the particle's `plastic_strain` averages each stress point's largest layer value: at least every layer's
+    // own average
+    let mut yielded = 0;
+    for i in 0..d.plastic_strain.len() {
+        let layers: Vec<f64> = d.layer_plastic_strain.iter().map(|l| l[i]).collect();
+        let top = layers.iter().cloned().fold(0.0, f64::max);
+        assert!(
+            top <= d.plastic_strain[i] * (1.0 + 1e-12) + 1e-15,
+            "particle {i}: layers {layers:?} vs {}",
+            d.plastic_strain[i]
+        );
+        yielded += (top > 0.0) as usize;
+    }
+    assert!(yielded > 0, "no layer yielded by 0.5 ms");
+    // and the fields are in the frames
+    let f = hdf5::File::open(dir.path().join("plate.h5")).unwrap();
+    let frames = f.group("frames").unwrap();
+    let last = frames.member_names().unwrap().into_iter().max().unwrap();
+    assert!(frames.group(&format!("{last}/plate")).unwrap().dataset("plastic_strain_l4").is_ok());
+    // Ilyushin's section has no layers
+    let bad = text.replace("model = \"layered\"", "model = \"ilyushin\"");
+    let err = fissure::scenario::load_str(&bad, std::path::Path::new("bad.toml")).err().expect("accepted");
+    assert_eq!(err.locations()[0].clone().unwrap().key, "material[0].plasticity.layer_output", "{err}");
+}

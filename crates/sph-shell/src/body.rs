@@ -49,6 +49,10 @@ pub struct ShellData {
     pub plastic_strain: Vec<f64>,
     /// Whether the body's law is plastic (then `plastic_strain` is an output field).
     pub plastic: bool,
+    /// With `plastic_layer_output` and a layered law: each layer's cumulated plastic strain per particle
+    /// (interpolated from the committed history of the stress points), and its field name.
+    pub layer_plastic_strain: Vec<Vec<f64>>,
+    pub layer_names: Vec<&'static str>,
     pub triangles: Vec<[u32; 3]>,
     /// ‖internal forces‖ at the last evaluation (the scale of the residual in dynamic relaxation).
     pub internal_force_norm: f64,
@@ -69,6 +73,9 @@ impl BodyData for ShellData {
         if self.plastic {
             fields.push(("plastic_strain", FieldRef::Scalar(&self.plastic_strain)));
         }
+        for (name, layer) in self.layer_names.iter().zip(&self.layer_plastic_strain) {
+            fields.push((name, FieldRef::Scalar(layer)));
+        }
         fields
     }
     /// Every per-particle array (the triangles and the stress points' history are not per particle).
@@ -86,6 +93,9 @@ impl BodyData for ShellData {
             FieldMut::Scalar(&mut self.thickness),
             FieldMut::Scalar(&mut self.plastic_strain),
         ]
+        .into_iter()
+        .chain(self.layer_plastic_strain.iter_mut().map(FieldMut::Scalar))
+        .collect()
     }
     /// The shell's torques and the loads' moments accumulate into the angular accelerations.
     fn clear_accumulators(&mut self) {
@@ -118,6 +128,10 @@ pub fn shell_body(
     particles.volume = area.iter().map(|a| a * h).collect();
     particles.mass = area.iter().map(|a| a * h * rho).collect();
     let s = params.inertia_factor(spacing);
+    let layers = match params.plasticity.map(|p| p.model) {
+        Some(crate::material::PlasticModel::Layered { points }) if params.plastic_layer_output => points,
+        _ => 0,
+    };
     let data = ShellData {
         initial_position: mesh.position.clone(),
         displacement: vec![Vec3::zeros(); n],
@@ -131,6 +145,8 @@ pub fn shell_body(
         thickness: vec![h; n],
         plastic_strain: vec![0.0; n],
         plastic: params.plasticity.is_some(),
+        layer_plastic_strain: vec![vec![0.0; n]; layers],
+        layer_names: layer_names(layers),
         triangles: mesh.triangles.clone(),
         internal_force_norm: 0.0,
         history: PointHistory::default(),
@@ -143,6 +159,17 @@ pub fn shell_body(
         body.insert(Links::from_triangles(&mesh.triangles, &mesh.position, f.strain));
     }
     Ok(body)
+}
+
+/// The field names `plastic_strain_l0` … of `n` layers, made once per n and kept (field names are static).
+fn layer_names(n: usize) -> Vec<&'static str> {
+    static CACHE: std::sync::OnceLock<std::sync::Mutex<Vec<&'static str>>> = std::sync::OnceLock::new();
+    let mut cache = CACHE.get_or_init(Default::default).lock().expect("layer names");
+    while cache.len() < n {
+        let k = cache.len();
+        cache.push(Box::leak(format!("plastic_strain_l{k}").into_boxed_str()));
+    }
+    cache[..n].to_vec()
 }
 
 impl ShellData {

@@ -117,6 +117,8 @@ pub struct ShellParams {
     pub hourglass: f64,
     /// The plastic behaviour of the material (`None`: linear elastic).
     pub plasticity: Option<Plasticity>,
+    /// With a layered plastic law: write each layer's cumulated plastic strain as a frame field.
+    pub plastic_layer_output: bool,
     /// Link breaking (`None`: the material never breaks, and no link set is built).
     pub fracture: Option<Fracture>,
 }
@@ -136,6 +138,7 @@ impl ShellParams {
             relaxation_masses: false,
             hourglass: 0.0,
             plasticity: None,
+            plastic_layer_output: false,
             fracture: None,
         }
     }

@@ -657,9 +657,33 @@ impl ShellStage {
             return;
         }
         shell_data(world, self.body).history.commit(&self.trial, self.stride);
+        self.layer_output(shell_data(world, self.body));
         let flux = &self.flux;
         self.plastic_work += reduce::sum(flux.len(), |p| flux[p].plastic_work);
         self.max_plastic_strain = flux.par_iter().map(|f| f.plastic_strain).reduce(|| 0.0, f64::max);
+    }
+    /// Each layer's committed cumulated plastic strain (history column `l{k}_p`) averaged at the particles with
+    /// the weights of the thickness (`max(Φ, 0) A_p`), when the body asks for it.
+    fn layer_output(&self, data: &mut ShellData) {
+        if data.layer_plastic_strain.is_empty() {
+            return;
+        }
+        let (entries, area, adj_start, adj) = (&self.entries, &self.area, &self.adj_start, &self.adj);
+        let history = &data.history;
+        for (k, out) in data.layer_plastic_strain.iter_mut().enumerate() {
+            let name = format!("l{k}_p");
+            let Some(col) = history.names().iter().position(|n| *n == name) else { continue };
+            let column = history.column(col);
+            out.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, v)| {
+                let (mut ws, mut sum) = (0.0, 0.0);
+                for &(p, e) in &adj[adj_start[i] as usize..adj_start[i + 1] as usize] {
+                    let w = entries[e as usize].shape.phi.max(0.0) * area[p as usize];
+                    ws += w;
+                    sum += w * column[p as usize];
+                }
+                *v = if ws > 0.0 { sum / ws } else { 0.0 };
+            });
+        }
     }
     /// Plastic work committed so far, J.
     pub fn plastic_work(&self) -> f64 {

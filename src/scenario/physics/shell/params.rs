@@ -99,6 +99,7 @@ pub(super) fn params(
     p.rotary_inertia = inertia?;
     p.relaxation_masses = masses;
     p.hourglass = hourglass?;
+    p.plastic_layer_output = m.shell.plasticity.as_ref().is_some_and(super::plasticity::layer_output);
     p.plasticity = match plasticity {
         None => None,
         Some(p) => Some(p?),

@@ -22,6 +22,9 @@ pub struct PlasticitySpec {
     pub hardening: Option<Spanned<f64>>,
     /// Layered only: points through the thickness (Gauss–Lobatto), 2 … 15.
     pub points: Option<Spanned<i64>>,
+    /// Layered only: also write each layer's cumulated plastic strain as frame fields `plastic_strain_l0` …
+    /// (from the bottom face, ζ = −1, to the top, along the normal).
+    pub layer_output: Option<Spanned<bool>>,
     /// Ilyushin only: the paper's α, in [2/3, 1] (2/3: the section yields at the fully plastic moment
     /// σy h²/4; 1: at the elastic-limit moment σy h²/6).
     pub ilyushin_alpha: Option<Spanned<f64>>,
@@ -49,6 +52,11 @@ impl Default for PlasticityDefaults {
 
 /// The checked plasticity of a material table (all errors reported at once); a `quality` preset's model and
 /// point count apply where the table gives none.
+/// Whether a layered material's table asks for each layer's plastic strain in the frames.
+pub(super) fn layer_output(spec: &Spanned<PlasticitySpec>) -> bool {
+    spec.get_ref().layer_output.as_ref().is_some_and(|l| *l.get_ref())
+}
+
 pub(super) fn plasticity(
     c: &mut Checker,
     spec: &Spanned<PlasticitySpec>,
@@ -84,6 +92,8 @@ pub(super) fn plasticity(
         if let Some(a) = &s.ilyushin_alpha {
             c.err("`ilyushin_alpha` goes with `model = \"ilyushin\"`", span(a));
         }
+    } else if let Some(l) = &s.layer_output {
+        c.err("`layer_output` goes with `model = \"layered\"` (Ilyushin's section has no layers)", span(l));
     }
     let points = match &s.points {
         None => Some(d.points),
