@@ -57,13 +57,10 @@ use std::sync::Arc;
 struct Flux {
     /// A_p × (P₁, P₂, q, R₁, R₂).
     f: [Vec3; 5],
-    /// membrane, shear, bending energy (elastic); viscous power; the law's plastic work since the committed
-    /// state (all × A_p); thickness stretch h/h₀; cumulated plastic strain
+    /// membrane, shear, bending energy (elastic); viscous power (all × A_p); thickness stretch h/h₀
     energy: [f64; 3],
     power: f64,
-    plastic_work: f64,
     stretch: f64,
-    plastic_strain: f64,
     /// Largest principal curvature of the current surface here (0 when not tracked).
     curvature: f64,
     /// max(λ_max, 1/λ_min)² of the principal in-plane stretches here (1 when undeformed).
@@ -99,6 +96,10 @@ pub struct ShellStage {
     adj_start: Vec<u32>,
     adj: Vec<(u32, u32)>,
     flux: Vec<Flux>,
+    /// Per stress point of the generic pass (the laws other than the linear-elastic one): the law's plastic
+    /// work since the committed state × A_p, and the cumulated plastic strain. Kept apart from [`Flux`] so that
+    /// the elastic pass moves no bytes for them.
+    plastic: Vec<[f64; 2]>,
     /// The law's trial history, point by point: `stride` values per stress point (the law's width, at
     /// least 1 so that the buffer splits into one chunk per point).
     trial: Vec<f64>,
@@ -330,6 +331,7 @@ impl ShellStage {
             adj_start,
             adj,
             flux: vec![Flux::default(); np],
+            plastic: Vec::new(),
             trial: vec![0.0; np * stride],
             stride,
             params,
@@ -486,9 +488,7 @@ impl ShellStage {
                 f: fluxes(&k, &l, &Resultants { membrane: nn, shear: tt, bending: mm }, w),
                 energy: energy.map(|en| en * w),
                 power,
-                plastic_work: 0.0,
                 stretch: 1.0 - nu / (1.0 - nu) * (e[(0, 0)] + e[(1, 1)]),
-                plastic_strain: 0.0,
                 curvature: if track_curvature {
                     let b = to_orth(sym(&strain_bending(&k.a, &k.da)));
                     let ev = b.symmetric_eigenvalues();
@@ -517,10 +517,19 @@ impl ShellStage {
         let track_curvature = self.params.relaxation_masses;
         let width = law.history().len();
         let active = self.fracture.as_ref().map(|f| &f.active[..]);
-        self.flux.par_iter_mut().zip(self.trial.par_chunks_mut(self.stride)).enumerate().with_min_len(256).for_each(
-            |(p, (out, trial))| {
+        if self.plastic.len() != self.flux.len() {
+            self.plastic = vec![[0.0; 2]; self.flux.len()];
+        }
+        self.flux
+            .par_iter_mut()
+            .zip(self.trial.par_chunks_mut(self.stride))
+            .zip(self.plastic.par_iter_mut())
+            .enumerate()
+            .with_min_len(256)
+            .for_each(|(p, ((out, trial), plastic))| {
                 if active.is_some_and(|a| !a[p]) {
                     *out = Flux::default();
+                    *plastic = [0.0; 2];
                     return;
                 }
                 let es = &entries[start[p] as usize..start[p + 1] as usize];
@@ -545,14 +554,12 @@ impl ShellStage {
                     f: fluxes(&k, &r.lambda, &res, w),
                     energy: response.energy.map(|en| en * w),
                     power,
-                    plastic_work: w * response.plastic_work,
                     stretch: response.thickness_stretch,
-                    plastic_strain: response.plastic_strain,
                     curvature: if track_curvature { largest_curvature(&r.lambda, &k.a, &k.da) } else { 0.0 },
                     stretch_factor: sf2,
                 };
-            },
-        );
+                *plastic = [w * response.plastic_work, response.plastic_strain];
+            });
     }
 
     /// Pass 2: the hourglass residuals and energy; returns the penalty stiffness (0 when off).
@@ -601,6 +608,7 @@ impl ShellStage {
         let h0 = self.params.thickness;
         let (flux, entries, area) = (&self.flux, &self.entries, &self.area);
         let (adj_start, adj) = (&self.adj_start, &self.adj);
+        let plastic_out = &self.plastic;
         let (res, nas, na, cref) = (&self.residual, &self.nodal.adj_start, &self.nodal.adj, &self.nodal.reference);
         let (pa_area, rot, dir, inertia) = (&data.area, &data.rotation, &data.director, &data.inertia);
         let mass = &particles.mass;
@@ -628,7 +636,7 @@ impl ShellStage {
                     ws += wt;
                     stretch += wt * fl.stretch;
                     if PLASTIC {
-                        pstrain += wt * fl.plastic_strain;
+                        pstrain += wt * plastic_out[p as usize][1];
                     }
                 }
                 // the self term acts on the rotated reference e_i = Q_i c_i, which turns with particle i
@@ -658,9 +666,9 @@ impl ShellStage {
         }
         shell_data(world, self.body).history.commit(&self.trial, self.stride);
         self.layer_output(shell_data(world, self.body));
-        let flux = &self.flux;
-        self.plastic_work += reduce::sum(flux.len(), |p| flux[p].plastic_work);
-        self.max_plastic_strain = flux.par_iter().map(|f| f.plastic_strain).reduce(|| 0.0, f64::max);
+        let plastic = &self.plastic;
+        self.plastic_work += reduce::sum(plastic.len(), |p| plastic[p][0]);
+        self.max_plastic_strain = plastic.par_iter().map(|f| f[1]).reduce(|| 0.0, f64::max);
     }
     /// Each layer's committed cumulated plastic strain (history column `l{k}_p`) averaged at the particles with
     /// the weights of the thickness (`max(Φ, 0) A_p`), when the body asks for it.
@@ -1231,7 +1239,7 @@ pub(crate) mod tests {
                     .flat_map(|f| {
                         let mut v: Vec<f64> = f.f.iter().flat_map(|x| x.iter().copied()).collect();
                         v.extend(f.energy);
-                        v.extend([f.power, f.plastic_work, f.stretch, f.plastic_strain, f.curvature]);
+                        v.extend([f.power, f.stretch, f.curvature]);
                         v
                     })
                     .map(f64::to_bits)
