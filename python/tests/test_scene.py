@@ -230,6 +230,9 @@ def test_ctrl_c_stops_a_run_between_steps(tmp_path: Path) -> None:
             """
             import os, signal, sys, threading
             import fissure
+            # a process started in the background inherits SIGINT ignored, and Python then installs no
+            # KeyboardInterrupt handler: set it, as an interactive session has it (issue #18, item 7)
+            signal.signal(signal.SIGINT, signal.default_int_handler)
             sys.path.insert(0, sys.argv[1])
             from conftest import SMALL
             sim = {"end_time": 1e3, "output_interval": 100.0, "series_interval": 100.0, "max_dt": 1e-4}
