@@ -489,13 +489,7 @@ impl ShellStage {
                 energy: energy.map(|en| en * w),
                 power,
                 stretch: 1.0 - nu / (1.0 - nu) * (e[(0, 0)] + e[(1, 1)]),
-                curvature: if track_curvature {
-                    let b = to_orth(sym(&strain_bending(&k.a, &k.da)));
-                    let ev = b.symmetric_eigenvalues();
-                    ev[0].abs().max(ev[1].abs())
-                } else {
-                    0.0
-                },
+                curvature: if track_curvature { largest_curvature(&l, &k.a, &k.da) } else { 0.0 },
                 stretch_factor: sf2,
             };
         });

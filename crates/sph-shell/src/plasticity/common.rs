@@ -5,9 +5,9 @@
 //! the safeguarded Newton solve for the plastic multiplier ([`solve_multiplier`]) and the Gauss–Lobatto
 //! rule through the thickness ([`lobatto`]).
 
-use crate::constitutive::{LinearElastic, PointHistory, PointInput, ShellLaw, Strains};
+use crate::constitutive::LinearElastic;
 use crate::material::Plasticity;
-use nalgebra::{Matrix2, Vector2, Vector3};
+use nalgebra::{Matrix2, Vector3};
 
 /// The elastic constants of a [`LinearElastic`], read back once from its behaviour (its fields are private
 /// to `constitutive`): Ē from `plane`, ν from the lateral term, h₀ and k G_s h₀ from one evaluation.
@@ -25,20 +25,8 @@ pub(crate) struct Elastic {
 
 impl Elastic {
     pub fn new(law: LinearElastic) -> Self {
-        let unit = Matrix2::new(1.0, 0.0, 0.0, 0.0);
-        let c = law.plane(&unit);
-        let plane_modulus = c[(0, 0)];
-        let poisson = c[(1, 1)] / plane_modulus;
-        let probe = Strains { membrane: unit, shear: Vector2::new(1.0, 0.0), bending: Matrix2::zeros() };
-        let none = PointHistory::new(&law, 1);
-        let r = law.evaluate(&PointInput { strain: &probe, rate: None, dt: 0.0 }, none.point(0), &mut []);
-        Self {
-            law,
-            plane_modulus,
-            poisson,
-            thickness: r.resultants.membrane[(0, 0)] / plane_modulus,
-            shear: r.resultants.shear[0],
-        }
+        let (plane_modulus, poisson, thickness, shear_stiffness) = law.moduli();
+        Self { law, plane_modulus, poisson, thickness, shear: shear_stiffness * thickness }
     }
     /// C e (plane stress, tensor components).
     pub fn plane(&self, e: &Matrix2<f64>) -> Matrix2<f64> {
