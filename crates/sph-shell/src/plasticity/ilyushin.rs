@@ -19,6 +19,21 @@ const NAMES: [&str; 7] = ["ep11", "ep22", "ep12", "kp11", "kp22", "kp12", "p"];
 /// How far from the ridge Q_tm = 0 a corner return may stop, relative to (σy/σy0)².
 const CORNER_TOL: f64 = 1e-11;
 
+/// Mode i of the projection y(μ, c) = (I + μ K A_c)⁻¹ y_tr, with K A_c = k Λ B on the mode (Λ = diag(1, λ),
+/// B = [[1, c], [c, 1]]): y, ∂y/∂μ and the inverse (`None` when I + μ K A_c is singular).
+fn mode_projection(
+    k: f64,
+    lam: f64,
+    c: f64,
+    mu: f64,
+    trial: &Vector2<f64>,
+) -> Option<(Vector2<f64>, Vector2<f64>, Matrix2<f64>)> {
+    let kab = Matrix2::new(1.0, c, lam * c, lam) * k;
+    let inv = (Matrix2::identity() + kab * mu).try_inverse()?;
+    let y = inv * trial;
+    Some((y, -(inv * (kab * y)), inv))
+}
+
 /// A symmetric tensor from (11, 22, 12).
 pub(crate) fn sym(v: &[f64]) -> Matrix2<f64> {
     Matrix2::new(v[0], v[2], v[2], v[1])
@@ -77,18 +92,12 @@ impl Ilyushin {
     /// K = diag(1, 3α²) ⊗ C/Ē, which decouples into one 2 × 2 system per von Mises mode.
     fn project(&self, trial: &Section, sigma: f64, ys: &YieldStress) -> (f64, Section) {
         let c = sigma / (2.0 * 3f64.sqrt());
-        let lam = 3.0 * self.alpha * self.alpha;
-        let modes = self.elastic.modes();
-        let k: [f64; 3] = std::array::from_fn(|i| MISES[i] * modes[i]);
+        let (lam, k) = self.mode_stiffnesses();
         let solve = |mu: f64| {
             let mut out = [Vector2::zeros(); 3];
             let (mut phi, mut dphi) = (0.0, 0.0);
             for i in 0..3 {
-                // K A_c on mode i: k_i Λ B, B = [[1, c], [c, 1]]
-                let kab = Matrix2::new(1.0, c, lam * c, lam) * k[i];
-                let inv = (Matrix2::identity() + kab * mu).try_inverse().expect("I + μKA is regular for μ ≥ 0");
-                let y = inv * trial[i];
-                let dy = -(inv * (kab * y));
+                let (y, dy, _) = mode_projection(k[i], lam, c, mu, &trial[i]).expect("I + μKA is regular for μ ≥ 0");
                 let by = Vector2::new(y[0] + c * y[1], c * y[0] + y[1]);
                 phi += MISES[i] * y.dot(&by);
                 dphi += 2.0 * MISES[i] * by.dot(&dy);
@@ -163,9 +172,7 @@ impl Ilyushin {
     /// Q_t + Q_m = (σy(μ)/σy0)² with Q_tm = 0. `None` when it leaves |c| ≤ 1/(2√3), μ ≥ 0 or does not
     /// converge in 30 steps.
     fn corner_newton(&self, trial: &Section, ys: &YieldStress, mu0: f64) -> Option<(f64, Section)> {
-        let lam = 3.0 * self.alpha * self.alpha;
-        let modes = self.elastic.modes();
-        let k: [f64; 3] = std::array::from_fn(|i| MISES[i] * modes[i]);
+        let (lam, k) = self.mode_stiffnesses();
         let scaled = YieldStress { a: ys.a / self.plasticity.yield_stress, b: ys.b };
         let cmax = 0.5 / 3f64.sqrt();
         let (mut mu, mut c) = (mu0, 0.0);
@@ -175,10 +182,7 @@ impl Ilyushin {
             j[(0, 0)] = -2.0 * r * dr;
             let mut out = [Vector2::zeros(); 3];
             for i in 0..3 {
-                let kab = Matrix2::new(1.0, c, lam * c, lam) * k[i];
-                let inv = (Matrix2::identity() + kab * mu).try_inverse()?;
-                let y = inv * trial[i];
-                let dmu = -(inv * (kab * y));
+                let (y, dmu, inv) = mode_projection(k[i], lam, c, mu, &trial[i])?;
                 let dc = -(inv * (Matrix2::new(0.0, 1.0, lam, 0.0) * y * (mu * k[i])));
                 let w = MISES[i];
                 r1 += w * y.norm_squared();
@@ -201,6 +205,12 @@ impl Ilyushin {
             }
         }
         None
+    }
+    /// Λ's bending factor 3α² and the von Mises modes' stiffnesses k_i (K = diag(1, 3α²) ⊗ C/Ē on mode i is
+    /// k_i diag(1, 3α²)).
+    fn mode_stiffnesses(&self) -> (f64, [f64; 3]) {
+        let modes = self.elastic.modes();
+        (3.0 * self.alpha * self.alpha, std::array::from_fn(|i| MISES[i] * modes[i]))
     }
     /// Trial Kirchhoff resultants, yield stress and the elastic / returned state at one point.
     fn state(&self, input: &PointInput<'_>, committed: &[f64]) -> (LogStrain, Returned, bool) {
