@@ -375,6 +375,12 @@ def pullout(quick):
     return ("Pull-out cylinder (load-displacement curve in pullout_cylinder.csv)", table([info], ["pmax_reached"]),
             "shell_pullout_cylinder.png")
 
+def first_max(t, w):
+    """(value, time) of the first local maximum of w(t), or the last sample when w never turns."""
+    peaks = [i for i in range(1, len(w) - 1) if w[i] >= w[i - 1] and w[i] > w[i + 1]]
+    return (w[peaks[0]], t[peaks[0]]) if peaks else (w[-1], t[-1])
+
+
 def plate_run(scenario, model, k, extra=()):
     """One plastic plate run at spacing a/k with `model`; returns (label, h5, info, t, w_c)."""
     label = f"{model}_a{k}"
@@ -439,10 +445,6 @@ def plastic_plate(quick, scenario="shell_plate_16MPa.toml", csv_name="clamped_pl
         for tt in t_out:
             wr.writerow([f"{1e3 * tt:.3f}"] + [f"{np.interp(tt, t, w):.6e}" for _, _, t, w in runs])
     finest = {m: [r for r in runs if r[0].startswith(m)][-1] for m in ("ilyushin", "layered")}
-    def first_max(t, w):
-        peaks = [i for i in range(1, len(w) - 1) if w[i] >= w[i - 1] and w[i] > w[i + 1]]
-        return (w[peaks[0]], t[peaks[0]]) if peaks else (w[-1], t[-1])
-
     for info, (label, _, t, w) in zip(rows, runs):
         ref = finest[label.split("_")[0]]
         wm, tm = first_max(t, w)
@@ -483,8 +485,7 @@ def plastic_viscosity(quick):
             for alpha in (0.05, 0.1, 0.2):
                 label, _, info, t, w = plate_run(scenario, model, k,
                                                 [(r"^thickness = 0.01$", f"thickness = 0.01\nalpha = {alpha}")])
-                peaks = [i for i in range(1, len(w) - 1) if w[i] >= w[i - 1] and w[i] > w[i + 1]]
-                key = w[-1] if end <= 3e-3 or not peaks else w[peaks[0]]
+                key = w[-1] if end <= 3e-3 else first_max(t, w)[0]
                 ws[alpha] = key
                 info.update(label=f"{scenario.split('_')[2].split('.')[0]} {model} a/{k} α = {alpha}",
                             measure=f"{key:.5f}", mean=f"{w[t >= 0.4 * end].mean():.5f}",
