@@ -44,7 +44,7 @@ pub fn build(spec: ScenarioSpec, text: &str, path: &Path) -> Result<Scene, Scena
         moving_walls: Vec::new(),
         ramp_end: vec![0.0; world.bodies.len()],
     };
-    let stages = schedule(&mut cx, &mut physics, &spec, &settings, constraints);
+    let stages = schedule(&mut cx, &mut physics, &spec, &settings, &materials, constraints);
     let probes = probes::probes(&mut c, &world, &refs, &spec.probe);
 
     if !c.diags.is_empty() {
@@ -100,12 +100,13 @@ fn subcycles(
 }
 
 /// Every stage, in schedule order: prescribed motions, gravity, internal forces, loads, planes, damping,
-/// coupling, supports, velocity constraints.
+/// contacts, coupling, supports, velocity constraints.
 fn schedule<'s>(
     cx: &mut StageCx,
     physics: &mut [Box<dyn Physics<'s> + 's>],
     spec: &ScenarioSpec,
     settings: &super::Settings,
+    materials: &Materials,
     constraints: Vec<Box<dyn Stage>>,
 ) -> Vec<Box<dyn Stage>> {
     let mut stages: Vec<Box<dyn Stage>> = Vec::new();
@@ -119,6 +120,7 @@ fn schedule<'s>(
     interactions::loads(cx, physics, &spec.load, &mut stages);
     interactions::planes(cx, &spec.plane, &moving, &mut stages);
     interactions::damping(cx, &spec.damping, &mut stages);
+    super::contact::contacts(cx, &spec.contact, &spec.body, materials, &mut stages);
     slot(Slot::Coupling, cx, physics, &mut stages);
     slot(Slot::Supports, cx, physics, &mut stages);
     stages.extend(constraints);

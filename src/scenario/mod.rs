@@ -5,13 +5,14 @@
 //! run before any output file is created.
 //!
 //! The layout follows the build: [`schema`] (the file's tables), [`settings`], [`materials`], [`bodies`]
-//! (built by the [`physics`] of their kind, one module each), [`interactions`] (loads, planes, damping),
+//! (built by the [`physics`] of their kind, one module each), [`interactions`] (loads, planes, damping), [`contact`],
 //! [`probes`], and [`build`], the pipeline that runs them in order. [`schema_json`] is the format's JSON
 //! Schema (`fissure schema`).
 
 pub mod bodies;
 pub mod build;
 pub mod check;
+pub mod contact;
 pub mod diag;
 pub mod interactions;
 pub mod keys;

@@ -6,6 +6,7 @@
 //! own keys in its module under [`super::physics`]. The doc comments are the keys' descriptions in the JSON
 //! Schema (`fissure schema`); `docs/scenarios.md` explains them at length, and a test keeps the two in step.
 
+use super::contact::ContactDefaults;
 use super::interactions::{LoadDefaults, PlaneDefaults};
 use super::keys::with_defaults;
 pub use super::keys::Spanned;
@@ -44,6 +45,30 @@ pub struct ScenarioSpec {
     /// Mass-proportional damping of a body (settling).
     #[serde(default)]
     pub damping: Vec<Spanned<DampingSpec>>,
+    /// Contact between a body's particles (pin-balls) and a rigid body.
+    #[serde(default)]
+    pub contact: Vec<Spanned<ContactSpec>>,
+}
+
+/// Contact between the particles of one body, each a ball (pin-ball), and a rigid body.
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+#[schemars(transform = with_defaults::<ContactDefaults>)]
+pub struct ContactSpec {
+    /// Label; `contact[k]` without it.
+    pub name: Option<Spanned<String>>,
+    /// The two bodies, in either order: a shell or particle body, and a rigid body.
+    pub bodies: Spanned<Vec<Spanned<String>>>,
+    /// "lagrange" (non-penetration after every step) or "penalty" (a spring per ball).
+    pub method: Option<Spanned<String>>,
+    /// The balls' radius (m, > 0); a shell's default is max(thickness, spacing) / 2, other bodies' spacing / 2.
+    pub radius: Option<Spanned<f64>>,
+    /// Penalty: the spring stiffness per ball (N/m, > 0); a shell's default is its E × thickness.
+    pub stiffness: Option<Spanned<f64>>,
+    /// Penalty: the dashpot's damping ratio, in [0, 1].
+    pub damping: Option<Spanned<f64>>,
+    /// Coulomb friction coefficient, ≥ 0.
+    pub friction: Option<Spanned<f64>>,
 }
 
 /// Mass-proportional damping a = −c v on one body; the power removed counts as dissipated.

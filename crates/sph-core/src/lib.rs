@@ -40,6 +40,7 @@
 //! ```
 
 pub mod ballistic;
+pub mod contact;
 pub mod correction;
 pub mod grid;
 pub mod kernel;

@@ -281,6 +281,13 @@ impl RigidData {
         self.pose(com) * self.shape_in_body
     }
 
+    /// Turns the body by the rotation vector `theta` (world frame, rad) at fixed angular momentum: a contact's
+    /// position correction.
+    pub fn turn(&mut self, theta: Vec3) {
+        self.orientation = UnitQuaternion::from_scaled_axis(theta) * self.orientation;
+        self.orientation.renormalize();
+    }
+
     /// Whether any rotation component is held.
     pub fn holds_rotation(&self) -> bool {
         self.held[3..].iter().any(|&h| h)

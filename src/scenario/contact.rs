@@ -1,0 +1,176 @@
+//! The `[[contact]]` tables: pin-ball contact between the particles of a shell (or particle) body and a rigid
+//! body ([`sph_core::contact::RigidContact`]).
+
+use super::check::{span, Checker};
+use super::materials::Materials;
+use super::physics::StageCx;
+use super::schema::{BodySpec, ContactSpec, Spanned};
+use serde::Serialize;
+use sph_core::contact::{ContactMethod, RigidContact};
+use sph_core::stage::Stage;
+use sph_core::world::{BodyKind, World};
+use sph_shell::body::ShellData;
+
+/// What `[[contact]]` keys default to.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ContactDefaults {
+    pub method: String,
+    pub damping: f64,
+    pub friction: f64,
+}
+
+impl Default for ContactDefaults {
+    fn default() -> Self {
+        Self { method: "lagrange".into(), damping: 0.0, friction: 0.0 }
+    }
+}
+
+/// The `[[contact]]` stages, in order.
+pub fn contacts(
+    cx: &mut StageCx,
+    specs: &[Spanned<ContactSpec>],
+    bodies: &[Spanned<BodySpec>],
+    materials: &Materials,
+    stages: &mut Vec<Box<dyn Stage>>,
+) {
+    let mut pairs: Vec<(usize, usize)> = Vec::new();
+    for (k, s) in specs.iter().enumerate() {
+        let Some((body, rigid)) = pair(cx, s.get_ref()) else { continue };
+        let cs = s.get_ref();
+        if pairs.contains(&(body, rigid)) {
+            cx.c.err(
+                "these two bodies already have a [[contact]]: one contact (one method) per pair",
+                span(&cs.bodies),
+            );
+            continue;
+        }
+        pairs.push((body, rigid));
+        let Some(method) = method(cx.c, cs, cx.world, body, bodies, materials) else { continue };
+        let friction = cx.c.number(&cs.friction, 0.0, 0.0, f64::INFINITY, "friction");
+        let radius = match &cs.radius {
+            Some(r) => cx.c.positive(r, "radius"),
+            None => Some(default_radius(cx.world, body)),
+        };
+        let (Some(friction), Some(radius)) = (friction, radius) else { continue };
+        let name = cs.name.as_ref().map(|n| n.get_ref().clone()).unwrap_or_else(|| format!("contact[{k}]"));
+        let n = cx.world.bodies[body].particles.len();
+        let mut stage = RigidContact::new(name, cx.world, body, rigid, vec![radius; n], method, friction);
+        if let Some((i, depth)) = stage.first_overlap(cx.world) {
+            let w = cx.world;
+            cx.c.err_help(
+                format!(
+                    "at t = 0 the ball of particle {i} of `{}` overlaps `{}` by {depth:.3e} m (ball radius {radius:.3e} m)",
+                    w.bodies[body].name, w.bodies[rigid].name
+                ),
+                span(&cs.bodies),
+                "start the bodies apart (a gap of at least the ball radius), or give a smaller `radius`",
+            );
+            continue;
+        }
+        stages.push(Box::new(stage));
+    }
+}
+
+/// The contact's particle body and rigid body, or `None` (reported) when the pair cannot touch.
+fn pair(cx: &mut StageCx, cs: &ContactSpec) -> Option<(usize, usize)> {
+    let names = cs.bodies.get_ref();
+    if names.len() != 2 {
+        cx.c.err(format!("a contact names two bodies, got {}", names.len()), span(&cs.bodies));
+        return None;
+    }
+    let ids: Vec<Option<usize>> = names.iter().map(|n| cx.refs.resolve(cx.c, cx.world, n)).collect();
+    let (a, b) = (ids[0]?, ids[1]?);
+    let kind = |i: usize| cx.world.bodies[i].kind;
+    let (body, rigid, at) = match (kind(a), kind(b)) {
+        (BodyKind::Rigid, BodyKind::Rigid) => {
+            cx.c.err("contact between two rigid bodies is not implemented yet", span(&cs.bodies));
+            return None;
+        }
+        (BodyKind::Rigid, _) => (b, a, &names[1]),
+        (_, BodyKind::Rigid) => (a, b, &names[0]),
+        _ => {
+            cx.c.err_help(
+                "a contact needs one rigid body",
+                span(&cs.bodies),
+                "contact acts between a shell or particle body and a rigid body",
+            );
+            return None;
+        }
+    };
+    match kind(body) {
+        BodyKind::Shell | BodyKind::Particles => Some((body, rigid)),
+        k => {
+            let why = match k {
+                BodyKind::Fluid => "fluid–structure coupling is not contact",
+                _ => "only shell and particle bodies have contact balls",
+            };
+            cx.c.err(format!("`{}` is a {} body: {why}", at.get_ref(), k.name()), span(at));
+            None
+        }
+    }
+}
+
+/// The contact method, with the penalty's stiffness (its default from the shell's material) and damping.
+fn method(
+    c: &mut Checker,
+    cs: &ContactSpec,
+    world: &World,
+    body: usize,
+    bodies: &[Spanned<BodySpec>],
+    materials: &Materials,
+) -> Option<ContactMethod> {
+    let defaults = ContactDefaults::default();
+    let name = cs.method.as_ref().map(|m| m.get_ref().as_str()).unwrap_or(&defaults.method);
+    match cs.method.as_ref().map_or(Some(name), |m| c.one_of(m, &["lagrange", "penalty"], "contact method"))? {
+        "lagrange" => {
+            c.refuse_keys(
+                [("stiffness", &cs.stiffness), ("damping", &cs.damping)]
+                    .into_iter()
+                    .filter_map(|(k, v)| Some((k, span(v.as_ref()?)?)))
+                    .collect(),
+                |k| format!("`{k}` belongs to penalty contact; this contact is `lagrange`"),
+            );
+            Some(ContactMethod::Lagrange)
+        }
+        _ => {
+            let damping = c.number(&cs.damping, defaults.damping, 0.0, 1.0, "damping")?;
+            let stiffness = match &cs.stiffness {
+                Some(k) => c.positive(k, "stiffness")?,
+                None => match shell_stiffness(world, body, bodies, materials, c) {
+                    Some(k) => k,
+                    None => {
+                        c.err_help(
+                            "a penalty contact on a body without a shell needs `stiffness`",
+                            span(&cs.bodies),
+                            "give the spring stiffness per ball in N/m",
+                        );
+                        return None;
+                    }
+                },
+            };
+            Some(ContactMethod::Penalty { stiffness, damping })
+        }
+    }
+}
+
+/// E h of a shell body's material (the membrane stiffness: a ball's spring as stiff as its own patch).
+fn shell_stiffness(
+    world: &World,
+    body: usize,
+    bodies: &[Spanned<BodySpec>],
+    materials: &Materials,
+    c: &mut Checker,
+) -> Option<f64> {
+    let b = &world.bodies[body];
+    let h = b.get::<ShellData>()?.thickness.first().copied()?;
+    let spec = bodies.iter().find(|s| s.get_ref().base.name.get_ref() == &b.name)?;
+    let m = materials.find(c, spec.get_ref().base.material.as_ref()?)?;
+    Some(*m.spec.shell.young.as_ref()?.get_ref() * h)
+}
+
+/// A shell's balls cover its surface without gaps and reach its faces: max(h, Δx) / 2; other bodies Δx / 2.
+fn default_radius(world: &World, body: usize) -> f64 {
+    let b = &world.bodies[body];
+    let h = b.get::<ShellData>().and_then(|d| d.thickness.first().copied()).unwrap_or(0.0);
+    0.5 * h.max(b.spacing)
+}
