@@ -568,3 +568,60 @@ fn rigid_bodies_refuse_bad_input_where_it_is_written() {
     assert_eq!(key, "plane[0].bodies", "{msg}");
     assert!(msg.contains("`ball` is a rigid body"), "{msg}");
 }
+
+/// The sphere on the plate (`scenarios/sphere_on_plate.toml`) without its supports, with a fluid beside it.
+fn contact_good() -> String {
+    let text = std::fs::read_to_string(common::repo_path("scenarios/sphere_on_plate.toml")).unwrap();
+    let (start, end) = (text.find("[[body.boundary]]").unwrap(), text.find("[[body]]\nname = \"ball\"").unwrap());
+    let mut text = text[..start].to_string() + &text[end..];
+    text += r#"
+[[material]]
+name = "water"
+density = 1000.0
+sound_speed = 50.0
+
+[[body]]
+name = "pool"
+kind = "fluid"
+material = "water"
+spacing = 0.01
+shape = { type = "box", min = [0.5, 0.5, 0.0], max = [0.54, 0.54, 0.04] }
+"#;
+    text
+}
+
+#[test]
+fn contacts_refuse_bad_input_where_it_is_written() {
+    let good = contact_good();
+    common::scene(&good);
+    let mut bad = Vec::new();
+    for (from, to, key, words) in [
+        ("bodies = [\"plate\", \"ball\"]", "bodies = [\"plate\", \"bal\"]", "contact[0].bodies", "no body named `bal`"),
+        ("bodies = [\"plate\", \"ball\"]", "bodies = [\"plate\"]", "contact[0].bodies", "names two bodies, got 1"),
+        ("bodies = [\"plate\", \"ball\"]", "bodies = [\"ball\", \"ball\"]", "contact[0].bodies", "two rigid bodies"),
+        ("bodies = [\"plate\", \"ball\"]", "bodies = [\"plate\", \"pool\"]", "contact[0].bodies", "needs one rigid body"),
+        ("bodies = [\"plate\", \"ball\"]", "bodies = [\"pool\", \"ball\"]", "contact[0].bodies", "`pool` is a fluid body"),
+        ("method = \"lagrange\"", "method = \"glue\"", "contact[0].method", "unknown contact method `glue`"),
+        ("method = \"lagrange\"", "method = \"lagrange\"\nstiffness = 1e6", "contact[0].stiffness", "belongs to penalty"),
+        ("method = \"lagrange\"", "method = \"penalty\"\nstiffness = -1.0", "contact[0].stiffness", "positive"),
+        ("method = \"lagrange\"", "method = \"penalty\"\ndamping = 2.0", "contact[0].damping", "must be in [0, 1]"),
+        ("method = \"lagrange\"", "friction = -0.1", "contact[0].friction", "friction must be in"),
+        ("method = \"lagrange\"", "radius = 0.0", "contact[0].radius", "radius must be a positive number"),
+        (
+            "method = \"lagrange\"",
+            "method = \"lagrange\"\n\n[[contact]]\nbodies = [\"ball\", \"plate\"]\nmethod = \"penalty\"",
+            "contact[1].bodies",
+            "already have a [[contact]]",
+        ),
+        // the sphere's surface 0.5 mm above the balls: a 6 mm ball reaches 0.5 mm into it
+        ("method = \"lagrange\"", "radius = 0.006", "contact[0].bodies", "overlaps `ball` by 5.000e-4 m"),
+        ("position = [0.0, 0.0, 0.0155]", "position = [0.0, 0.0, 0.012]", "contact[0].bodies", "at t = 0 the ball of particle"),
+    ] {
+        assert!(good.contains(from), "test setup: `{from}` not in the scenario");
+        let (msg, _line, _col, k) = first_error(&good.replacen(from, to, 1), to);
+        if k != key || !msg.contains(words) {
+            bad.push(format!("{to}: got {k}: {msg}"));
+        }
+    }
+    assert!(bad.is_empty(), "{}", bad.join("\n---\n"));
+}

@@ -55,6 +55,14 @@ const GAP_TOLERANCE: f64 = 1e-9;
 const OUTER_ITERATIONS: usize = 8;
 const PGS_ITERATIONS: usize = 200;
 
+/// Velocities and kinetic energy before a Lagrange correction.
+struct Snapshot {
+    v: Vec<Vec3>,
+    vc: Vec3,
+    omega: Vec3,
+    kinetic: f64,
+}
+
 /// One ball touching the shape.
 #[derive(Clone, Copy, Debug)]
 struct Touch {
@@ -233,12 +241,12 @@ impl RigidContact {
     fn project(&mut self, world: &mut World, dt: f64) {
         let mut touches = self.narrow_phase(world);
         self.active = touches.len();
-        self.penetration = touches.iter().map(|t| -t.gap).fold(0.0, f64::max);
+        self.penetration = 0.0;
         self.force = Vec3::zeros();
         if touches.is_empty() {
             return;
         }
-        let before = self.kinetic(world, &touches);
+        let before = self.snapshot(world);
         let mut total = vec![0.0; world.bodies[self.body].particles.len()];
         let mut impulse_sum = Vec3::zeros();
         for _ in 0..OUTER_ITERATIONS {
@@ -252,6 +260,7 @@ impl RigidContact {
             }
             let next = self.narrow_phase(world);
             let worst = next.iter().map(|t| -t.gap / self.radius[t.particle as usize]).fold(0.0, f64::max);
+            self.penetration = next.iter().map(|t| -t.gap).fold(0.0, f64::max);
             if worst <= GAP_TOLERANCE {
                 break;
             }
@@ -262,7 +271,7 @@ impl RigidContact {
             impulse_sum += self.stick(world, &touches, &total, dt);
         }
         self.force = -impulse_sum / (dt * dt);
-        self.dissipated += before - self.kinetic(world, &touches);
+        self.dissipated -= self.work_since(&before, world, dt);
     }
 
     /// Moves the particles of `touches` and the rigid body by the position impulses `imp` (along the
@@ -336,19 +345,43 @@ impl RigidContact {
         sum
     }
 
-    /// Kinetic energy of the touching particles and the rigid body (translation and rotation).
-    fn kinetic(&self, world: &World, touches: &[Touch]) -> f64 {
+    /// The velocities a correction can change: the candidate balls' and the rigid body's, with their
+    /// kinetic energy.
+    fn snapshot(&self, world: &World) -> Snapshot {
         let p = &world.bodies[self.body].particles;
         let b = &world.bodies[self.rigid];
         let d = b.get::<RigidData>().expect("contact with a rigid body");
-        let balls: f64 = touches
+        let v: Vec<Vec3> = self.candidates.iter().map(|&i| p.velocity[i as usize]).collect();
+        let balls: f64 =
+            self.candidates.iter().zip(&v).map(|(&i, v)| 0.5 * p.mass[i as usize] * v.norm_squared()).sum();
+        let (vc, omega) = (b.particles.velocity[0], d.angular_velocity());
+        Snapshot {
+            v,
+            vc,
+            omega,
+            kinetic: balls + 0.5 * b.particles.mass[0] * vc.norm_squared() + d.rotational_energy(),
+        }
+    }
+
+    /// The work of the velocity corrections since `before`, as the step's energy balance sees it: the
+    /// kinetic energy they change at mid-step, less the half-kick of the step's first forces on the velocity
+    /// change, Σ m aₙ·Δv Δt/2 (+ τₙ·Δω Δt/2): the kicks measure the kinetic energy at whole steps, and the
+    /// first half-kick was taken with the velocities before the correction. A resting contact (a ball pushed
+    /// by a constant force against the shape, stopped each step) then does no work, as it must.
+    fn work_since(&self, before: &Snapshot, world: &World, dt: f64) -> f64 {
+        let after = self.snapshot(world);
+        let p = &world.bodies[self.body].particles;
+        let b = &world.bodies[self.rigid];
+        let d = b.get::<RigidData>().expect("contact with a rigid body");
+        let kicks: f64 = self
+            .candidates
             .iter()
-            .map(|t| {
-                let i = t.particle as usize;
-                0.5 * p.mass[i] * p.velocity[i].norm_squared()
-            })
-            .sum();
-        balls + 0.5 * b.particles.mass[0] * b.particles.velocity[0].norm_squared() + d.rotational_energy()
+            .zip(before.v.iter().zip(&after.v))
+            .map(|(&i, (v0, v1))| p.mass[i as usize] * p.acceleration[i as usize].dot(&(v1 - v0)))
+            .sum::<f64>()
+            + b.particles.mass[0] * b.particles.acceleration[0].dot(&(after.vc - before.vc))
+            + d.torque.dot(&(after.omega - before.omega));
+        after.kinetic - before.kinetic - 0.5 * dt * kicks
     }
 
     /// Penalty forces at the current state; returns their power on the relative motion (W).

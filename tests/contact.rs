@@ -1,0 +1,122 @@
+//! Pin-ball contact between a shell and a rigid body through the whole pipeline
+//! (`scenarios/sphere_on_plate.toml`): a sphere dropped at 2 m/s on a clamped elastic plate bounces with no
+//! ball of the plate inside it (Lagrange) or within the penalty's bound; on a free plate the momentum passes
+//! exactly; the energy balance closes; the results do not depend on the thread count. The contact's own
+//! tests (impacts with closed-form outcomes) are in `sph_core::contact`.
+
+mod common;
+
+use sph_core::Vec3;
+
+fn example() -> String {
+    std::fs::read_to_string(common::repo_path("scenarios/sphere_on_plate.toml")).unwrap()
+}
+
+/// The scenario with `method`, optionally without the plate's supports.
+fn variant(method: &str, clamped: bool) -> String {
+    let mut text = example().replace("method = \"lagrange\"", &format!("method = \"{method}\""));
+    if !clamped {
+        let start = text.find("[[body.boundary]]").unwrap();
+        let end = text.find("[[body]]\nname = \"ball\"").unwrap();
+        text.replace_range(start..end, "");
+    }
+    text
+}
+
+struct Outcome {
+    /// Columns of the monitors series, and the rows.
+    names: Vec<String>,
+    rows: Vec<Vec<f64>>,
+    energy: Vec<Vec<f64>>,
+    momentum: Vec3,
+    ball_velocity: Vec3,
+}
+
+impl Outcome {
+    fn col(&self, n: &str) -> Vec<f64> {
+        let k = 1 + self.names.iter().position(|x| x == n).unwrap_or_else(|| panic!("no monitor {n}"));
+        self.rows.iter().map(|r| r[k]).collect()
+    }
+}
+
+fn run(text: &str, threads: Option<usize>) -> Outcome {
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = common::scene(text);
+    common::run(&mut s, dir.path(), "c", threads);
+    let path = dir.path().join("c.h5");
+    let momentum = s
+        .world
+        .bodies
+        .iter()
+        .flat_map(|b| (0..b.particles.len()).map(move |i| b.particles.velocity[i] * b.particles.mass[i]))
+        .sum();
+    Outcome {
+        names: s.monitors().into_iter().map(|(n, _)| n).collect(),
+        rows: common::read_series(&path, "monitors"),
+        energy: common::read_series(&path, "energy"),
+        momentum,
+        ball_velocity: s.world.bodies[1].particles.velocity[0],
+    }
+}
+
+/// Largest |balance error| over the run, relative to the initial kinetic energy (0.1 J).
+fn balance(o: &Outcome) -> f64 {
+    o.energy.iter().map(|r| r[5].abs()).fold(0.0, f64::max) / 0.1
+}
+
+#[test]
+fn lagrange_contact_stops_the_sphere_at_the_plate_and_it_bounces() {
+    let o = run(&variant("lagrange", true), None);
+    let pen = o.col("contact:impact:max_penetration").into_iter().fold(0.0, f64::max);
+    let active = o.col("contact:impact:active").into_iter().fold(0.0, f64::max);
+    let e = balance(&o);
+    eprintln!(
+        "lagrange: penetration {pen:.3e} m, up to {active} balls, rebound {:.4} m/s, balance {e:.2e}",
+        o.ball_velocity.z
+    );
+    assert!(active >= 1.0, "the sphere reaches the plate");
+    // non-penetration after every step, to the solver's tolerance (1e-9 of the 5 mm radius)
+    assert!(pen <= 1e-9 * 0.005, "penetration {pen:e}");
+    // the elastic plate throws the sphere back up (an inelastic contact on a stiff plate)
+    assert!(o.ball_velocity.z > 0.2 && o.ball_velocity.z < 2.0, "{:?}", o.ball_velocity);
+    assert!(e < 1e-3, "energy balance error {e:e} of the impact energy");
+}
+
+#[test]
+fn penalty_contact_penetrates_less_than_its_bound_and_balances() {
+    let o = run(&variant("penalty", true), None);
+    let pen = o.col("contact:impact:max_penetration").into_iter().fold(0.0, f64::max);
+    // no spring can hold more than the sphere's kinetic energy: ½ k δ² ≤ ½ M v², δ ≤ v √(M/k), k = E h
+    let (m, k): (f64, f64) = (0.05, 200e9 * 0.002);
+    let bound = 2.0 * (m / k).sqrt();
+    let e = balance(&o);
+    eprintln!("penalty: penetration {pen:.3e} m (bound {bound:.3e}), rebound {:.4} m/s, balance {e:.2e}", o.ball_velocity.z);
+    assert!(pen > 0.0 && pen <= bound, "penetration {pen:e} against the bound {bound:e}");
+    assert!(o.ball_velocity.z > 0.2 && o.ball_velocity.z < 2.0, "{:?}", o.ball_velocity);
+    assert!(e < 1e-3, "energy balance error {e:e}");
+}
+
+#[test]
+fn on_a_free_plate_momentum_passes_exactly() {
+    for method in ["lagrange", "penalty"] {
+        let o = run(&variant(method, false), None);
+        let p0 = 0.05 * 2.0;
+        let err = (o.momentum - Vec3::new(0.0, 0.0, -p0)).norm() / p0;
+        let plate = o.momentum.z - 0.05 * o.ball_velocity.z;
+        eprintln!("{method}, free plate: |Δp|/p = {err:.2e}, plate momentum {plate:.4e} kg m/s");
+        assert!(err < 1e-12, "{method}: momentum error {err:e}");
+        assert!(plate < -0.5 * p0, "{method}: the plate took the sphere's momentum ({plate:e})");
+        assert!(balance(&o) < 1e-3, "{method}: balance {:e}", balance(&o));
+    }
+}
+
+#[test]
+fn contact_results_do_not_depend_on_the_thread_count() {
+    for method in ["lagrange", "penalty"] {
+        let text = variant(method, true).replace("end_time = 0.002", "end_time = 0.0006");
+        let [a, b] = [Some(1), Some(2)].map(|t| run(&text, t));
+        let bits = |o: &Outcome| o.rows.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert!(bits(&a) == bits(&b), "{method}: monitors differ between 1 and 2 threads");
+        assert_eq!(a.ball_velocity, b.ball_velocity);
+    }
+}
