@@ -90,7 +90,10 @@ fn penalty_contact_penetrates_less_than_its_bound_and_balances() {
     let (m, k): (f64, f64) = (0.05, 200e9 * 0.002);
     let bound = 2.0 * (m / k).sqrt();
     let e = balance(&o);
-    eprintln!("penalty: penetration {pen:.3e} m (bound {bound:.3e}), rebound {:.4} m/s, balance {e:.2e}", o.ball_velocity.z);
+    eprintln!(
+        "penalty: penetration {pen:.3e} m (bound {bound:.3e}), rebound {:.4} m/s, balance {e:.2e}",
+        o.ball_velocity.z
+    );
     assert!(pen > 0.0 && pen <= bound, "penetration {pen:e} against the bound {bound:e}");
     assert!(o.ball_velocity.z > 0.2 && o.ball_velocity.z < 2.0, "{:?}", o.ball_velocity);
     assert!(e < 1e-3, "energy balance error {e:e}");

@@ -179,3 +179,75 @@ fn a_layered_plate_writes_each_layers_plastic_strain_when_asked() {
     let err = fissure::scenario::load_str(&bad, std::path::Path::new("bad.toml")).err().expect("accepted");
     assert_eq!(err.locations()[0].clone().unwrap().key, "material[0].plasticity.layer_output", "{err}");
 }
+
+/// Failure by the cumulated plastic strain (`[material.fracture] plastic_strain`): the strip stretched
+/// homogeneously breaks its links when their mean plastic strain reaches ε_f, i.e. at the stretch
+/// λ = exp(ε_f + σy/E) of uniaxial flow, which the smooth ramp reaches at a known time; none breaks before.
+#[test]
+fn links_fail_when_the_cumulated_plastic_strain_reaches_its_limit() {
+    use sph_core::links::Links;
+    let ef = 0.15;
+    let text = strip("ilyushin").replace(
+        "yield_stress = 400e6\n",
+        &format!("yield_stress = 400e6\n[material.fracture]\nplastic_strain = {ef}\n"),
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = scene(&text);
+    run(&mut s, dir.path(), "strip", None);
+    let links = s.world.bodies[0].get::<Links>().unwrap();
+    let times: Vec<f64> = (0..links.len()).map(|k| links.break_time(k)).filter(|t| t.is_finite()).collect();
+    let first = times.iter().copied().fold(f64::INFINITY, f64::min);
+    // u = 0.3 x (1 − cos(π t / T)) / 2 with T = 0.02 s: the stretch 1 + 0.3 s(t) reaches λ at
+    // t = T/π acos(1 − 2 (λ − 1)/0.3); the uniaxial elastic strain σy/E = 0.002 adds to the plastic one
+    let lambda = (ef + 400e6 / 200e9f64).exp();
+    let expected = 0.02 / std::f64::consts::PI * (1.0 - 2.0 * (lambda - 1.0) / 0.3).acos();
+    eprintln!(
+        "plastic failure at ε_f = {ef}: first break {first:.5e} s (expected {expected:.5e} s, {:+.2} %), {} of {} links broken",
+        100.0 * (first / expected - 1.0),
+        times.len(),
+        links.len()
+    );
+    assert!((first / expected - 1.0).abs() < 0.02, "first break at {first:e} s, expected {expected:e} s");
+    assert!(times.len() > links.len() / 2, "a homogeneous strip fails everywhere");
+}
+
+#[test]
+fn plastic_failure_refuses_bad_input_where_it_is_written() {
+    let good = strip("ilyushin")
+        .replace("yield_stress = 400e6\n", "yield_stress = 400e6\n[material.fracture]\nplastic_strain = 0.2\n");
+    scene(&good);
+    for (from, to, key, words) in [
+        (
+            "plastic_strain = 0.2",
+            "plastic_strain = 0.0",
+            "material[0].fracture.plastic_strain",
+            "must be a positive number",
+        ),
+        (
+            "plastic_strain = 0.2",
+            "plastic_strain = -1.0",
+            "material[0].fracture.plastic_strain",
+            "must be a positive number",
+        ),
+        (
+            "plastic_strain = 0.2",
+            "strain = 0.0",
+            "material[0].fracture.strain",
+            "fracture strain must be a positive number",
+        ),
+        ("plastic_strain = 0.2\n", "", "material[0].fracture", "needs a failure criterion"),
+        (
+            "[material.plasticity]\nmodel = \"ilyushin\"\nyield_stress = 400e6\n",
+            "",
+            "material[0].fracture.plastic_strain",
+            "needs a plastic material",
+        ),
+    ] {
+        assert!(good.contains(from), "setup: `{from}`");
+        let err = fissure::scenario::load_str(&good.replacen(from, to, 1), std::path::Path::new("bad.toml"))
+            .err()
+            .unwrap_or_else(|| panic!("`{to}` was accepted"));
+        let loc = err.locations()[0].clone().expect("located");
+        assert!(loc.key == key && err.to_string().contains(words), "{to}: {}: {err}", loc.key);
+    }
+}

@@ -599,10 +599,25 @@ fn contacts_refuse_bad_input_where_it_is_written() {
         ("bodies = [\"plate\", \"ball\"]", "bodies = [\"plate\", \"bal\"]", "contact[0].bodies", "no body named `bal`"),
         ("bodies = [\"plate\", \"ball\"]", "bodies = [\"plate\"]", "contact[0].bodies", "names two bodies, got 1"),
         ("bodies = [\"plate\", \"ball\"]", "bodies = [\"ball\", \"ball\"]", "contact[0].bodies", "two rigid bodies"),
-        ("bodies = [\"plate\", \"ball\"]", "bodies = [\"plate\", \"pool\"]", "contact[0].bodies", "needs one rigid body"),
-        ("bodies = [\"plate\", \"ball\"]", "bodies = [\"pool\", \"ball\"]", "contact[0].bodies", "`pool` is a fluid body"),
+        (
+            "bodies = [\"plate\", \"ball\"]",
+            "bodies = [\"plate\", \"pool\"]",
+            "contact[0].bodies",
+            "needs one rigid body",
+        ),
+        (
+            "bodies = [\"plate\", \"ball\"]",
+            "bodies = [\"pool\", \"ball\"]",
+            "contact[0].bodies",
+            "`pool` is a fluid body",
+        ),
         ("method = \"lagrange\"", "method = \"glue\"", "contact[0].method", "unknown contact method `glue`"),
-        ("method = \"lagrange\"", "method = \"lagrange\"\nstiffness = 1e6", "contact[0].stiffness", "belongs to penalty"),
+        (
+            "method = \"lagrange\"",
+            "method = \"lagrange\"\nstiffness = 1e6",
+            "contact[0].stiffness",
+            "belongs to penalty",
+        ),
         ("method = \"lagrange\"", "method = \"penalty\"\nstiffness = -1.0", "contact[0].stiffness", "positive"),
         ("method = \"lagrange\"", "method = \"penalty\"\ndamping = 2.0", "contact[0].damping", "must be in [0, 1]"),
         ("method = \"lagrange\"", "friction = -0.1", "contact[0].friction", "friction must be in"),
@@ -615,7 +630,12 @@ fn contacts_refuse_bad_input_where_it_is_written() {
         ),
         // the sphere's surface 0.5 mm above the balls: a 6 mm ball reaches 0.5 mm into it
         ("method = \"lagrange\"", "radius = 0.006", "contact[0].bodies", "overlaps `ball` by 5.000e-4 m"),
-        ("position = [0.0, 0.0, 0.0155]", "position = [0.0, 0.0, 0.012]", "contact[0].bodies", "at t = 0 the ball of particle"),
+        (
+            "position = [0.0, 0.0, 0.0155]",
+            "position = [0.0, 0.0, 0.012]",
+            "contact[0].bodies",
+            "at t = 0 the ball of particle",
+        ),
     ] {
         assert!(good.contains(from), "test setup: `{from}` not in the scenario");
         let (msg, _line, _col, k) = first_error(&good.replacen(from, to, 1), to);

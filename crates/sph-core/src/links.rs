@@ -42,7 +42,7 @@ pub struct Links {
 
 impl Links {
     /// The links `pairs` (in any order and orientation; duplicates are merged) among the `x0.len()` particles
-    /// at their reference positions `x0`, breaking at strain `strain` (> 0).
+    /// at their reference positions `x0`, breaking at strain `strain` (> 0; +∞: never by length).
     pub fn new(pairs: impl IntoIterator<Item = [u32; 2]>, x0: &[Vec3], strain: f64) -> Self {
         assert!(strain > 0.0, "the failure strain must be positive");
         let n = x0.len();
@@ -97,6 +97,12 @@ impl Links {
     /// |x_i − x_j| > (1 + ε_R) L₀, and keeps `time` as its break time. Returns the links broken by this call,
     /// ascending, and updates the damage of their particles and the fragment count.
     pub fn update(&mut self, x: &[Vec3], time: f64) -> Vec<u32> {
+        self.update_with(x, time, |_, _| false)
+    }
+
+    /// [`Links::update`] with a second criterion: an intact link (i, j) also breaks when `fails(i, j)` (a
+    /// material's failure at its ends, e.g. their cumulated plastic strain).
+    pub fn update_with(&mut self, x: &[Vec3], time: f64, fails: impl Fn(usize, usize) -> bool + Sync) -> Vec<u32> {
         let ratio = 1.0 + self.strain;
         let (pairs, rest) = (&self.pairs, &self.rest);
         let newly: Vec<u32> = self
@@ -107,7 +113,8 @@ impl Links {
             .with_min_len(1024)
             .filter_map(|(k, (b, t))| {
                 let [i, j] = pairs[k];
-                if !*b && (x[i as usize] - x[j as usize]).norm() > ratio * rest[k] {
+                let (i, j) = (i as usize, j as usize);
+                if !*b && ((x[i] - x[j]).norm() > ratio * rest[k] || fails(i, j)) {
                     *b = true;
                     *t = time;
                     Some(k as u32)

@@ -63,13 +63,16 @@ pub struct Plasticity {
     pub rate: Option<CowperSymonds>,
 }
 
-/// Fracture of a shell material by link breaking (the paper's eq. 23; `docs/theory/shell.md`, "Fracture"):
-/// the link between two neighbouring particles (an edge of the particle mesh) breaks, for good, once its
-/// length exceeds (1 + ε_R) times its initial length.
+/// Fracture of a shell material by link breaking (`docs/theory/shell.md`, "Fracture"). The link between two
+/// neighbouring particles (an edge of the particle mesh) breaks, for good, once its length exceeds (1 + ε_R)
+/// times its initial length (the paper's eq. 23), or, with a plastic law and ε_f, once the cumulated plastic
+/// strain averaged over its two particles reaches ε_f. At least one criterion is set.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Fracture {
-    /// The failure strain ε_R (> 0; the paper uses 0.3).
+    /// The failure strain ε_R of a link's length (> 0; the paper uses 0.3); +∞ without it.
     pub strain: f64,
+    /// The cumulated equivalent plastic strain ε_f at which a link fails (> 0), if set.
+    pub plastic_strain: Option<f64>,
 }
 
 /// How the rotary inertia is set.

@@ -703,11 +703,16 @@ impl ShellStage {
     /// configuration before minus after) is booked as fracture energy.
     fn break_links(&mut self, world: &mut World, time: f64) {
         let body = &mut world.bodies[self.body];
-        let newly = body
-            .components
-            .get_mut::<Links>()
-            .expect("a breaking shell has links")
-            .update(&body.particles.position, time);
+        let (links, data) = body.components.get2_mut::<Links, ShellData>().expect("a breaking shell has links");
+        let x = &body.particles.position;
+        let newly = match self.params.fracture.and_then(|f| f.plastic_strain) {
+            // failure by the cumulated plastic strain averaged over the link's two particles
+            Some(ef) => {
+                let p = &data.plastic_strain;
+                links.update_with(x, time, |i, j| 0.5 * (p[i] + p[j]) >= ef)
+            }
+            None => links.update(x, time),
+        };
         if newly.is_empty() {
             return;
         }

@@ -47,7 +47,7 @@ pub(super) fn params(
     let inertia = rotary_inertia(c, ss);
     let plastic_preset = preset.map(|p| &p.plastic);
     let plasticity = m.shell.plasticity.as_ref().map(|p| super::plasticity::plasticity(c, p, plastic_preset));
-    let fracture = m.shell.fracture.as_ref().map(|f| super::fracture::fracture(c, f));
+    let fracture = m.shell.fracture.as_ref().map(|f| super::fracture::fracture(c, f, m.shell.plasticity.is_some()));
     if let (Some(f), Some(h)) = (&m.shell.fracture, &ss.hourglass) {
         if *h.get_ref() > 0.0 {
             c.err_help(
