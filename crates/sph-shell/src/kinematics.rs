@@ -19,10 +19,33 @@ pub(crate) struct Entry {
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Reference {
     pub(crate) a: [Vec3; 2],
-    pub(crate) d: Vec3,
     pub(crate) da: [Vec3; 2],
     /// G^{-1/2}: takes covariant components in the ξ chart to an orthonormal frame.
     pub(crate) lambda: Matrix2<f64>,
+    /// The covariant reference strain measures the current ones are compared with: ½ a_α·a_β, a_α·d and
+    /// the bending measure of `strain_bending` (from a, d, da; a fracture refit shifts them so that the
+    /// strain is continuous across the refit).
+    pub(crate) m0: Matrix2<f64>,
+    pub(crate) s0: Vector2<f64>,
+    pub(crate) b0: Matrix2<f64>,
+}
+
+impl Reference {
+    /// The reference of tangents `a`, director `d`, its gradients `da` and orthonormalising `lambda`.
+    pub(crate) fn new(a: [Vec3; 2], d: Vec3, da: [Vec3; 2], lambda: Matrix2<f64>) -> Self {
+        let m0 = sym(&strain_membrane(&a));
+        let s0 = Vector2::new(a[0].dot(&d), a[1].dot(&d));
+        let b0 = sym(&strain_bending(&a, &da));
+        Self { a, da, lambda, m0, s0, b0 }
+    }
+
+    /// Shifts the reference measures so that the kinematics `k` give the orthonormal strains `target`.
+    pub(crate) fn match_strains(&mut self, k: &Kin, target: &Strains) {
+        let Some(g) = self.lambda.try_inverse() else { return };
+        self.m0 = sym(&strain_membrane(&k.a)) - g * target.membrane * g;
+        self.s0 = Vector2::new(k.a[0].dot(&k.d), k.a[1].dot(&k.d)) - g * target.shear;
+        self.b0 = sym(&strain_bending(&k.a, &k.da)) - g * target.bending * g;
+    }
 }
 
 /// Kinematics at a stress point.
@@ -70,10 +93,9 @@ pub(crate) fn strains(k: &Kin, r: &Reference) -> Strains {
     let l = r.lambda;
     let to_orth = |m: Matrix2<f64>| l * m * l;
     Strains {
-        membrane: to_orth(sym(&strain_membrane(&k.a)) - sym(&strain_membrane(&r.a))),
-        shear: l
-            * (Vector2::new(k.a[0].dot(&k.d), k.a[1].dot(&k.d)) - Vector2::new(r.a[0].dot(&r.d), r.a[1].dot(&r.d))),
-        bending: to_orth(sym(&strain_bending(&k.a, &k.da)) - sym(&strain_bending(&r.a, &r.da))),
+        membrane: to_orth(sym(&strain_membrane(&k.a)) - r.m0),
+        shear: l * (Vector2::new(k.a[0].dot(&k.d), k.a[1].dot(&k.d)) - r.s0),
+        bending: to_orth(sym(&strain_bending(&k.a, &k.da)) - r.b0),
     }
 }
 

@@ -222,7 +222,7 @@ fn reference_of(entries: &[Entry], x0: &[Vec3], n0: &[Vec3]) -> Reference {
     let lambda = eig.eigenvectors
         * Matrix2::from_diagonal(&eig.eigenvalues.map(|v| 1.0 / v.sqrt()))
         * eig.eigenvectors.transpose();
-    Reference { a: k.a, d: k.d, da: k.da, lambda }
+    Reference::new(k.a, k.d, k.da, lambda)
 }
 
 /// Whether the segments (p₁, p₂) and (q₁, q₂) of a plane cross at a point inside both (touching or
@@ -457,10 +457,9 @@ impl ShellStage {
             let r = &reference[p];
             let l = r.lambda;
             let to_orth = |m: Matrix2<f64>| l * m * l;
-            let e = to_orth(sym(&strain_membrane(&k.a)) - sym(&strain_membrane(&r.a)));
-            let g = l
-                * (Vector2::new(k.a[0].dot(&k.d), k.a[1].dot(&k.d)) - Vector2::new(r.a[0].dot(&r.d), r.a[1].dot(&r.d)));
-            let kap = to_orth(sym(&strain_bending(&k.a, &k.da)) - sym(&strain_bending(&r.a, &r.da)));
+            let e = to_orth(sym(&strain_membrane(&k.a)) - r.m0);
+            let g = l * (Vector2::new(k.a[0].dot(&k.d), k.a[1].dot(&k.d)) - r.s0);
+            let kap = to_orth(sym(&strain_bending(&k.a, &k.da)) - r.b0);
             let sf2 = stretch_factor_squared(&e);
             let mut nn = plane(&e) * h0;
             let mut tt = g * (gs * h0);
@@ -731,7 +730,7 @@ impl ShellStage {
         pts.retain(|&p| fr.active[p as usize]);
         let before = reduce::sum(pts.len(), |k| self.point_energy(pts[k] as usize, &body.particles, data));
         let refits: Vec<Option<(Vec<Shape>, Reference)>> =
-            pts.par_iter().map(|&p| self.refit_point(p as usize, links, data)).collect();
+            pts.par_iter().map(|&p| self.refit_point(p as usize, links, data, &body.particles.position)).collect();
         let fr = self.fracture.as_mut().expect("fracture state");
         for (&p, r) in pts.iter().zip(refits) {
             let p = p as usize;
@@ -781,7 +780,7 @@ impl ShellStage {
     /// from p to j crosses the crack of a broken link (the segment of the link's perpendicular bisector of
     /// half-length [`CRACK_HALF_LENGTH`] × its length) with an end in p's support, all in p's initial
     /// tangent plane.
-    fn refit_point(&self, p: usize, links: &Links, data: &ShellData) -> Option<(Vec<Shape>, Reference)> {
+    fn refit_point(&self, p: usize, links: &Links, data: &ShellData, x: &[Vec3]) -> Option<(Vec<Shape>, Reference)> {
         let fr = self.fracture.as_ref().expect("fracture state");
         let (x0, n0) = (&data.initial_position, &data.normal0);
         let es = &self.entries[self.start[p] as usize..self.start[p + 1] as usize];
@@ -812,7 +811,13 @@ impl ShellStage {
             return None;
         }
         let entries: Vec<Entry> = js.iter().zip(&shapes).map(|(&particle, &shape)| Entry { particle, shape }).collect();
-        Some((shapes, reference_of(&entries, x0, n0)))
+        // the strain is continuous across the refit: the new fit measures, in the current configuration, the
+        // strain the old one measured (the stored energy is then released by the motion that follows, not by
+        // a jump of the interpolation)
+        let mut reference = reference_of(&entries, x0, n0);
+        let before = strains(&interpolate(es, x, &data.director), &self.reference[p]);
+        reference.match_strains(&interpolate(&entries, x, &data.director), &before);
+        Some((shapes, reference))
     }
 
     /// Stress points switched off by fracture so far (0 without fracture).
