@@ -123,3 +123,54 @@ fn contact_results_do_not_depend_on_the_thread_count() {
         assert_eq!(a.ball_velocity, b.ball_velocity);
     }
 }
+
+/// `scenarios/shell_perforation.toml` coarsened to a 20 mm spacing (2601 particles, balls of 10 mm) over
+/// 0.15 ms, with the sphere at `speed`.
+fn coarse_perforation(speed: f64) -> String {
+    let text = std::fs::read_to_string(common::repo_path("scenarios/shell_perforation.toml")).unwrap();
+    let subs = [
+        ("spacing = 0.01", "spacing = 0.02".to_string()),
+        ("position = [0.0, 0.0, 0.0151]", "position = [0.0, 0.0, 0.0201]".to_string()),
+        ("end_time = 0.0004", "end_time = 0.00015".to_string()),
+        ("velocity = [0.0, 0.0, -300.0]", format!("velocity = [0.0, 0.0, {}]", -speed)),
+    ];
+    subs.iter().fold(text, |t, (a, b)| {
+        assert!(t.contains(a), "`{a}` not in the scenario");
+        t.replace(a, b)
+    })
+}
+
+/// The coarse version of `benches/validation/perforation.py`: the sphere perforates the plate (it ends below
+/// it, out of contact, the plate in two or more fragments), keeps most of its speed (the plate absorbs a few
+/// kJ of the 90 kJ: 292 m/s remain at 3.3–10 mm), and the balance closes within 2 % of the plastic plus
+/// fracture work (the measure the validation reports; 0.7 % here).
+#[test]
+fn a_sphere_at_300_m_s_perforates_the_coarse_plate_and_the_balance_closes() {
+    let o = run(&coarse_perforation(300.0), None);
+    let v = o.ball_velocity.z;
+    let frag = *o.col("shell:plate:fragments").last().unwrap();
+    let active = *o.col("contact:impact:active").last().unwrap();
+    let work = o.col("shell:plate:plastic_work").last().unwrap() + o.col("shell:plate:fracture_energy").last().unwrap();
+    let err = o.energy.last().unwrap()[5].abs() / work;
+    eprintln!("coarse perforation: residual {v:.2} m/s, fragments {frag}, plastic + fracture {work:.4e} J, balance {err:.2e} of it");
+    assert!(frag >= 2.0 && active == 0.0, "perforated: {frag} fragments, {active} balls in contact");
+    assert!(-v > 270.0 && -v < 300.0, "residual velocity {v}");
+    assert!(work > 1e3 && work < 0.5 * 0.5 * 2.0 * 300.0f64.powi(2), "plastic + fracture work {work:e}");
+    assert!(err < 0.02, "balance error {err:e} of the plastic and fracture work");
+}
+
+/// An extreme: the sphere at 1000 m/s (1 MJ) runs stably (the contact's step limit and the Lagrange
+/// correction keep every ball out of the sphere) and perforates.
+#[test]
+fn a_sphere_at_1000_m_s_perforates_stably() {
+    let o = run(&coarse_perforation(1000.0), None);
+    let pen = o.col("contact:impact:max_penetration").into_iter().fold(0.0, f64::max);
+    let total = 0.5 * 2.0 * 1000.0f64.powi(2);
+    let err = o.energy.last().unwrap()[5].abs() / total;
+    eprintln!(
+        "1000 m/s: residual {:.1} m/s, penetration {pen:.2e} m, balance {err:.2e} of the impact energy",
+        o.ball_velocity.z
+    );
+    assert!(o.ball_velocity.z < -900.0 && pen <= 1e-9 * 0.01, "{:?} {pen:e}", o.ball_velocity);
+    assert!(err < 2e-3, "balance {err:e}");
+}
