@@ -91,7 +91,7 @@ def write_obj(path, pts, tris):
 def scenario(name, arrangement, dx, end_time):
     text = SCENARIO.read_text()
     text = text.replace("end_time = 0.0004", f"end_time = {end_time}")
-    text = text.replace("output_interval = 0.00005", f"output_interval = {end_time / 8}")
+    text = text.replace("output_interval = 0.00005", "output_interval = 0.0000125")
     text = text.replace("spacing = 0.01", f"spacing = {dx}")
     if arrangement != "lattice":
         pts, tris = mesh(arrangement, dx)
@@ -165,36 +165,44 @@ def count_petals(h5, dx):
         return -1
 
 
-def render(h5, name, times=3):
-    """The plate coloured by damage at `times` frames (from the side and from below), near the impact."""
+def render(h5, name, times=(2.5e-5, 5e-5, 1e-4, 2.5e-4)):
+    """The plate near the impact coloured by damage at the frames nearest `times`: from the side (the section
+    |y₀| < Δx/2 through the impact point, with the sphere) and from below (every particle, current x and y)."""
     import h5py
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle
 
     with h5py.File(h5) as f:
         frames = sorted(f["frames"].keys())
-        pick = [frames[int(round(k))] for k in np.linspace(len(frames) // 3, len(frames) - 1, times)]
-        fig, ax = plt.subplots(2, times, figsize=(4.2 * times, 7.5), subplot_kw=dict(projection="3d"))
+        ft = [float(f["frames"][k].attrs["time"]) for k in frames]
+        pick = sorted({frames[int(np.argmin([abs(x - t) for x in ft]))] for t in times})
+        fig, ax = plt.subplots(2, len(pick), figsize=(3.6 * len(pick), 7.0), squeeze=False)
         for k, fr in enumerate(pick):
             g = f["frames"][fr]
             x = g["plate"]["position"][:]
+            x0 = x - g["plate"]["displacement"][:]
             dmg = g["plate"]["damage"][:] if "damage" in g["plate"] else np.zeros(len(x))
-            near = (np.abs(x[:, 0]) < 0.12) & (np.abs(x[:, 1]) < 0.12)
             s = g["sphere"]["position"][0]
             t = float(g.attrs["time"])
-            for row, (elev, azim, label) in enumerate([(8, -60, "side"), (-60, -60, "below")]):
-                a = ax[row][k]
-                a.scatter(x[near, 0], x[near, 1], x[near, 2], c=dmg[near], cmap="inferno_r", vmin=0, vmax=1, s=1.5)
-                u, v = np.mgrid[0:2 * np.pi:20j, 0:np.pi:10j]
-                a.plot_wireframe(s[0] + R_SPHERE * np.cos(u) * np.sin(v), s[1] + R_SPHERE * np.sin(u) * np.sin(v),
-                                 s[2] + R_SPHERE * np.cos(v), color="steelblue", linewidth=0.4)
-                a.view_init(elev=elev, azim=azim)
-                a.set_title(f"{name}, t = {t * 1e3:.3f} ms ({label})", fontsize=8)
-                a.set_xlim(-0.12, 0.12), a.set_ylim(-0.12, 0.12), a.set_zlim(-0.15, 0.05)
-                a.tick_params(labelsize=6)
-        fig.tight_layout()
+            dx = float(np.min(np.linalg.norm(x0[1:50] - x0[0], axis=1)))
+            sec = np.abs(x0[:, 1]) < 0.5 * dx + 1e-9
+            a = ax[0][k]
+            a.scatter(x[sec, 0], x[sec, 2], c=dmg[sec], cmap="inferno_r", vmin=0, vmax=1, s=4)
+            a.add_patch(Circle((s[0], s[2]), R_SPHERE, fill=False, color="steelblue"))
+            a.set_xlim(-0.06, 0.06), a.set_ylim(-0.09, 0.03), a.set_aspect("equal")
+            a.set_title(f"{name}\nt = {t * 1e3:.3f} ms, side (section y = 0)", fontsize=8)
+            a = ax[1][k]
+            near = (np.abs(x[:, 0]) < 0.06) & (np.abs(x[:, 1]) < 0.06)
+            sc = a.scatter(x[near, 0], x[near, 1], c=dmg[near], cmap="inferno_r", vmin=0, vmax=1, s=2)
+            a.add_patch(Circle((s[0], s[1]), R_SPHERE, fill=False, color="steelblue", linestyle="--"))
+            a.set_xlim(-0.06, 0.06), a.set_ylim(-0.06, 0.06), a.set_aspect("equal")
+            a.set_title(f"t = {t * 1e3:.3f} ms, from below (damage)", fontsize=8)
+            for row in ax:
+                row[k].tick_params(labelsize=6)
+        fig.colorbar(sc, ax=ax[1].tolist(), shrink=0.6, label="damage (broken fraction of links)")
         path = DOCS / f"perforation_{name}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
