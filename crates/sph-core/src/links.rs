@@ -6,7 +6,8 @@
 //! in parallel; each link writes only its own state, and the newly broken ones come back in link order, so
 //! the result does not depend on the thread count. It also keeps, per particle, the damage (broken fraction
 //! of its links, an output field) and, for the whole body, the number of fragments (connected parts of the
-//! intact link graph, counting isolated particles).
+//! intact link graph, counting isolated particles) and, for links that are the edges of a triangulation, the
+//! length of the crack they open ([`Links::crack_length`]).
 //!
 //! A body with links is not reordered or thinned ([`crate::world::Body::retain`], `permute`): the links
 //! name particles by index. Only the damage is listed as a per-particle array, so that output lengths stay
@@ -34,10 +35,13 @@ pub struct Links {
     /// Particle → its links, in CSR form (particle i's links are `adj[start[i]..start[i + 1]]`, ascending).
     start: Vec<u32>,
     adj: Vec<u32>,
+    /// The triangles the links are the edges of, as their three links (empty for links built from pairs).
+    faces: Vec<[u32; 3]>,
     /// Broken fraction of each particle's links (0 for a particle without links).
     pub damage: Vec<f64>,
     broken_count: usize,
     fragments: usize,
+    crack_length: f64,
 }
 
 impl Links {
@@ -80,22 +84,28 @@ impl Links {
             strain,
             start,
             adj,
+            faces: Vec::new(),
             damage: vec![0.0; n],
             broken_count: 0,
             fragments: 0,
+            crack_length: 0.0,
         };
         links.fragments = links.count_fragments();
         links
     }
 
-    /// The edges of a triangulation (each triangle's three sides) as links.
+    /// The edges of a triangulation (each triangle's three sides) as links; the triangles are kept for the
+    /// crack length (a triangle with a repeated corner is left out of it).
     pub fn from_triangles(triangles: &[[u32; 3]], x0: &[Vec3], strain: f64) -> Self {
-        Self::new(triangles.iter().flat_map(|&[a, b, c]| [[a, b], [b, c], [c, a]]), x0, strain)
+        let mut links = Self::new(triangles.iter().flat_map(|&[a, b, c]| [[a, b], [b, c], [c, a]]), x0, strain);
+        let link = |a: u32, b: u32| links.pairs.binary_search(&[a.min(b), a.max(b)]).ok().map(|k| k as u32);
+        links.faces = triangles.iter().filter_map(|&[a, b, c]| Some([link(a, b)?, link(b, c)?, link(c, a)?])).collect();
+        links
     }
 
     /// Checks every intact link against eq. 23 at the positions `x`: a link breaks when
     /// |x_i − x_j| > (1 + ε_R) L₀, and keeps `time` as its break time. Returns the links broken by this call,
-    /// ascending, and updates the damage of their particles and the fragment count.
+    /// ascending, and updates the damage of their particles, the fragment count and the crack length.
     pub fn update(&mut self, x: &[Vec3], time: f64) -> Vec<u32> {
         self.update_with(x, time, |_, _| false)
     }
@@ -123,18 +133,44 @@ impl Links {
                 }
             })
             .collect();
-        if !newly.is_empty() {
-            self.broken_count += newly.len();
-            for &k in &newly {
-                for i in self.pairs[k as usize] {
-                    let ls = self.links_of(i as usize);
-                    let b = ls.iter().filter(|&&l| self.broken[l as usize]).count();
-                    self.damage[i as usize] = b as f64 / ls.len() as f64;
-                }
-            }
-            self.fragments = self.count_fragments();
-        }
+        self.after_breaking(&newly);
         newly
+    }
+
+    /// What follows from the links `newly` broken: the damage of their particles, the fragments and the
+    /// crack length.
+    fn after_breaking(&mut self, newly: &[u32]) {
+        if newly.is_empty() {
+            return;
+        }
+        self.broken_count += newly.len();
+        for &k in newly {
+            for i in self.pairs[k as usize] {
+                let ls = self.links_of(i as usize);
+                let b = ls.iter().filter(|&&l| self.broken[l as usize]).count();
+                self.damage[i as usize] = b as f64 / ls.len() as f64;
+            }
+        }
+        self.fragments = self.count_fragments();
+        self.crack_length = self.faces.iter().map(|f| self.face_crack(f)).sum();
+    }
+
+    /// The crack inside one triangle (given as its three links), on the reference surface: it joins the
+    /// midpoints of the broken sides, straight across when two are broken (the midline: half the intact
+    /// side), and through the centroid when one is (a crack tip, ending there) or all three (a branch).
+    /// From the centroid to the midpoint of side a is a third of the median to it, ½√(2b² + 2c² − a²)/3.
+    fn face_crack(&self, face: &[u32; 3]) -> f64 {
+        let l = face.map(|k| self.rest[k as usize]);
+        let broken = face.map(|k| self.broken[k as usize]);
+        let to_centroid = |a: usize| {
+            let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+            (2.0 * l[b] * l[b] + 2.0 * l[c] * l[c] - l[a] * l[a]).max(0.0).sqrt() / 6.0
+        };
+        match broken.iter().filter(|&&b| b).count() {
+            2 => 0.5 * l[broken.iter().position(|&b| !b).expect("one intact side")],
+            1 | 3 => (0..3).filter(|&a| broken[a]).map(to_centroid).sum(),
+            _ => 0.0,
+        }
     }
 
     /// Connected parts of the intact link graph (union–find, serial: run only when links break).
@@ -199,6 +235,27 @@ impl Links {
     /// Connected parts of the intact link graph (isolated particles count one each).
     pub fn fragments(&self) -> usize {
         self.fragments
+    }
+    /// Length of the crack that the broken links open, m, measured on the reference surface: in each triangle
+    /// of the mesh the links are the edges of, the crack joins the midpoints of its broken sides (straight
+    /// across when two are broken: half the third side; to the centroid when one is, a crack tip, or all
+    /// three, a branch). A straight cut across a strip of right triangles (cutting its axis-parallel and
+    /// diagonal edges) reads the strip's width exactly. 0 for links built from pairs ([`Links::new`]), which
+    /// know no triangles.
+    pub fn crack_length(&self) -> f64 {
+        self.crack_length
+    }
+    /// Every link's two particles (i < j), in link order.
+    pub fn pairs(&self) -> &[[u32; 2]] {
+        &self.pairs
+    }
+    /// Every link's initial length, m, in link order.
+    pub fn rest_lengths(&self) -> &[f64] {
+        &self.rest
+    }
+    /// Every link's break time, s (+∞ while intact), in link order.
+    pub fn break_times(&self) -> &[f64] {
+        &self.break_time
     }
 }
 
@@ -272,6 +329,117 @@ mod tests {
         assert_eq!(l.damage[0], 0.0);
         assert_eq!(l.damage[1], 1.0 / 3.0);
         assert_eq!(l.damage[2], 2.0 / 4.0);
+    }
+
+    /// A flat rectangle of `nu` × `nv` square cells of side `s`, each split into two right triangles with
+    /// the diagonals alternating as in `sph_shell::ShellMesh::rectangle`: particle (i, j) is `j (nu + 1) + i`.
+    fn rectangle(nu: usize, nv: usize, s: f64) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+        let x0 = (0..=nv).flat_map(|j| (0..=nu).map(move |i| Vec3::new(i as f64 * s, j as f64 * s, 0.0))).collect();
+        let id = |i: usize, j: usize| (j * (nu + 1) + i) as u32;
+        let mut triangles = Vec::new();
+        for j in 0..nv {
+            for i in 0..nu {
+                let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
+                triangles.extend(if (i + j) % 2 == 0 { [[a, b, c], [a, c, d]] } else { [[a, b, d], [b, c, d]] });
+            }
+        }
+        (x0, triangles)
+    }
+
+    /// Breaks, by hand, every link that crosses the segment p–q (in the xy plane).
+    fn cut(l: &mut Links, x0: &[Vec3], p: [f64; 2], q: [f64; 2]) -> usize {
+        let side =
+            |a: [f64; 2], b: [f64; 2], c: [f64; 2]| (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+        let newly: Vec<u32> = (0..l.len() as u32)
+            .filter(|&k| {
+                let [a, b] = l.pair(k as usize).map(|i| [x0[i as usize].x, x0[i as usize].y]);
+                !l.is_broken(k as usize) && side(p, q, a) * side(p, q, b) < 0.0 && side(a, b, p) * side(a, b, q) < 0.0
+            })
+            .collect();
+        for &k in &newly {
+            l.broken[k as usize] = true;
+            l.break_time[k as usize] = 1.0;
+        }
+        l.after_breaking(&newly);
+        newly.len()
+    }
+
+    #[test]
+    fn a_straight_cut_across_a_strip_reads_its_width() {
+        // 20 × 4 cells of 0.05 m: a cut across between two columns breaks 5 axis-parallel edges and 4
+        // diagonals (alternating), and its crack is the midline of the 8 triangles they cut
+        let (s, nu, nv) = (0.05, 20, 4);
+        let (x0, tris) = rectangle(nu, nv, s);
+        for i in [3, 4, 9, 10] {
+            let mut l = Links::from_triangles(&tris, &x0, 0.1);
+            let x = (i as f64 + 0.5) * s;
+            assert_eq!(cut(&mut l, &x0, [x, -s], [x, 9.0]), 2 * nv + 1);
+            assert!((l.crack_length() - nv as f64 * s).abs() < 1e-12, "column {i}: {}", l.crack_length());
+            assert_eq!(l.fragments(), 2);
+        }
+        // along the strip: its length
+        let mut l = Links::from_triangles(&tris, &x0, 0.1);
+        cut(&mut l, &x0, [-s, 1.5 * s], [9.0, 1.5 * s]);
+        assert!((l.crack_length() - nu as f64 * s).abs() < 1e-12, "{}", l.crack_length());
+        // broken by stretching the strip past the failure strain at the cut: the same links, the same length
+        let mut l = Links::from_triangles(&tris, &x0, 0.1);
+        let x: Vec<Vec3> = x0.iter().map(|p| if p.x > 9.5 * s { p + Vec3::new(s, 0.0, 0.0) } else { *p }).collect();
+        assert_eq!(l.update(&x, 0.5).len(), 2 * nv + 1);
+        assert!((l.crack_length() - nv as f64 * s).abs() < 1e-12, "{}", l.crack_length());
+    }
+
+    #[test]
+    fn a_crack_tip_ends_at_the_centroid_and_links_without_triangles_have_no_crack_length() {
+        let (s, nu, nv) = (0.05, 10, 8);
+        let (x0, tris) = rectangle(nu, nv, s);
+        // one broken diagonal inside: a crack from centroid to centroid through its midpoint, two thirds of
+        // the medians to the hypotenuse (half of it each): s √2 / 3
+        let mut l = Links::from_triangles(&tris, &x0, 0.1);
+        let c = [4.5 * s, 3.5 * s];
+        assert_eq!(cut(&mut l, &x0, [c[0] - 0.1 * s, c[1] - 0.1 * s], [c[0] + 0.1 * s, c[1] + 0.1 * s]), 1);
+        assert!((l.crack_length() - s * 2f64.sqrt() / 3.0).abs() < 1e-12, "{}", l.crack_length());
+        assert_eq!(l.fragments(), 1);
+        // a cut from the edge to the middle: its length, to within the tip's part of a triangle
+        for depth in [3.2, 3.5, 3.8, 4.0] {
+            let mut l = Links::from_triangles(&tris, &x0, 0.1);
+            cut(&mut l, &x0, [4.5 * s, -s], [4.5 * s, depth * s]);
+            let err = l.crack_length() - depth * s;
+            assert!(err.abs() <= 0.5 * s, "depth {depth}: {} ({err:+.3e})", l.crack_length());
+        }
+        // the chain's links know no triangles
+        let (x0, mut l) = chain(6);
+        let x: Vec<Vec3> = x0.iter().map(|p| if p.x > 2.5 { p + Vec3::new(1.5, 0.0, 0.0) } else { *p }).collect();
+        assert!(!l.update(&x, 0.5).is_empty());
+        assert_eq!(l.crack_length(), 0.0);
+    }
+
+    #[test]
+    fn an_oblique_cut_reads_its_length_to_within_the_zigzag_of_the_midlines() {
+        // a straight cut through a plate at an angle θ: the crack through the midpoints of the edges it cuts
+        // zigzags unless θ follows the axes; on the alternating diagonals it reads at most 24 % long (at 37.5°
+        // and 52.5°; 16 % at 45°)
+        let (s, n) = (0.05, 40);
+        let (x0, tris) = rectangle(n, n, s);
+        let centre = [0.5 * n as f64 * s, 0.5 * n as f64 * s];
+        let half = 0.35 * n as f64 * s;
+        let mut worst: f64 = 1.0;
+        for step in 0..=12 {
+            let th = step as f64 * std::f64::consts::PI / 24.0;
+            let (c, sn) = (th.cos(), th.sin());
+            let (p, q) = ([centre[0] - half * c, centre[1] - half * sn], [centre[0] + half * c, centre[1] + half * sn]);
+            // shifted off the lattice so that the cut passes through no particle
+            let (p, q) = ([p[0] + 0.013 * s, p[1] + 0.029 * s], [q[0] + 0.013 * s, q[1] + 0.029 * s]);
+            let mut l = Links::from_triangles(&tris, &x0, 0.1);
+            cut(&mut l, &x0, p, q);
+            let ratio = l.crack_length() / (2.0 * half);
+            worst = worst.max(ratio);
+            assert!(ratio > 1.0 && ratio < 1.25, "θ = {:.1}°: ratio {ratio:.4}", th.to_degrees());
+            if step % 12 == 0 {
+                // along an axis: exact but for the two tips
+                assert!(ratio - 1.0 < 0.01, "θ = {:.1}°: ratio {ratio:.4}", th.to_degrees());
+            }
+        }
+        eprintln!("oblique cuts: crack length / cut length at most {worst:.4}");
     }
 
     #[test]

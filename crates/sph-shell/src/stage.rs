@@ -1010,6 +1010,7 @@ impl Stage for ShellStage {
             m.extend([
                 (format!("{n}:broken_links"), links.broken_count() as f64),
                 (format!("{n}:fragments"), links.fragments() as f64),
+                (format!("{n}:crack_length"), links.crack_length()),
                 (format!("{n}:fracture_energy"), f.energy),
                 (format!("{n}:inactive_stress_points"), f.switched_off as f64),
             ]);
