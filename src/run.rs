@@ -2,7 +2,8 @@
 //! Output is created only after the scene has been fully checked (that happened when it was loaded), frames
 //! are flushed as they are written, and a failed run records why in the file before returning.
 
-use crate::output::{BodyFrame, FieldData, OutputError, OutputWriter, RunMeta, RunStatus, Target};
+use crate::output::{BodyFrame, FieldData, LinkFrame, OutputError, OutputWriter, RunMeta, RunStatus, Target};
+use sph_core::links::Links;
 use crate::scene::Scene;
 use sph_core::particles::FieldRef;
 use sph_core::schedule::{Energies, GroupReport};
@@ -311,6 +312,11 @@ fn write_frame(scene: &Scene, out: &mut OutputWriter) -> Result<(), OutputError>
         .zip(&fields)
         .map(|(b, fs)| BodyFrame {
             name: &b.name,
+            links: b.get::<Links>().map(|l| LinkFrame {
+                pairs: l.pairs(),
+                rest_length: l.rest_lengths(),
+                break_time: l.break_times(),
+            }),
             fields: fs
                 .iter()
                 .map(|(n, f)| {

@@ -280,3 +280,81 @@ fn breaking_does_not_depend_on_the_thread_count() {
     assert!(one.1.iter().any(|&t| f64::from_bits(t).is_finite()), "links break");
     assert!(one == run(2), "1 and 2 threads differ");
 }
+
+/// The notched strip stretched as in the first test, run through the driver to `end` (s) with frames every
+/// `every` (s) into `dir/strip.h5`.
+fn run_strip(dir: &std::path::Path, text: &str, end: f64, every: f64) -> std::path::PathBuf {
+    let text = text
+        .replace("end_time = 0.2\n", &format!("end_time = {end}\n"))
+        .replace("output_interval = 0.2\n", &format!("output_interval = {every}\nseries_interval = {every}\n"));
+    let mut s = scene(&text);
+    let centre = 0.5 * LENGTH;
+    let b = &mut s.world.bodies[0];
+    for i in 0..b.particles.len() {
+        let x = b.particles.position[i].x;
+        b.particles.velocity[i] = Vec3::new(4.0 * (x - centre) / centre, 0.0, 0.0);
+    }
+    run(&mut s, dir, "strip", None);
+    dir.join("strip.h5")
+}
+
+/// Column `name` of the `monitors` series.
+fn monitor_column(path: &std::path::Path, name: &str) -> Vec<f64> {
+    let f = hdf5::File::open(path).unwrap();
+    let columns: Vec<hdf5::types::VarLenUnicode> =
+        f.dataset("series/monitors").unwrap().attr("columns").unwrap().read_raw().unwrap();
+    let c = columns.iter().position(|c| c.as_str() == name).unwrap_or_else(|| panic!("no monitor {name}"));
+    read_series(path, "monitors").iter().map(|row| row[c]).collect()
+}
+
+#[test]
+fn the_result_file_holds_the_crack_as_line_cells_and_its_length() {
+    // to 10 ms: the neck's five links (three along the strip, two diagonals) are broken at 9.2 ms and the
+    // strip is in two; the crack faces start shedding particles after 11 ms
+    let dir = tempfile::tempdir().unwrap();
+    let path = run_strip(dir.path(), &strip(&notched_strip_mesh(dir.path())), 0.01, 0.005);
+    let f = hdf5::File::open(&path).unwrap();
+    let pairs: ndarray::Array2<u32> = f.dataset("links/strip/pairs").unwrap().read().unwrap();
+    let rest: Vec<f64> = f.dataset("links/strip/rest_length").unwrap().read_raw().unwrap();
+    assert_eq!((pairs.ncols(), rest.len()), (2, pairs.nrows()));
+    assert!(rest.iter().all(|&l| (l - SPACING).abs() < 1e-9 || (l - SPACING * 2f64.sqrt()).abs() < 1e-9));
+    let frame = |k: &str| f.group(&format!("frames/{k}/strip")).unwrap();
+    let broken = |k: &str| -> ndarray::Array2<u32> { frame(k).dataset("broken_links").unwrap().read().unwrap() };
+    assert_eq!(broken("000000").shape(), &[0, 2]);
+    let last = broken("000002");
+    let times: Vec<f64> = frame("000002").dataset("broken_link_time").unwrap().read_raw().unwrap();
+    assert_eq!((last.nrows(), times.len()), (5, 5), "{last:?}");
+    assert!(times.iter().all(|&t| t > 0.0 && t <= 0.01), "{times:?}");
+    // each broken link is in the list, and crosses the neck's middle in the initial configuration
+    let x: ndarray::Array2<f64> = frame("000000").dataset("position").unwrap().read().unwrap();
+    for row in last.rows() {
+        assert!(pairs.rows().into_iter().any(|p| p == row), "{row:?} is not a link");
+        let (a, b) = (x[[row[0] as usize, 0]], x[[row[1] as usize, 0]]);
+        assert!(a.min(b) < 0.5 * LENGTH && a.max(b) > 0.5 * LENGTH, "link {row:?} at x₀ {a}, {b}");
+    }
+    // the sidecar: a Polyline grid of the five links in the last frame, none before the first break
+    let xmf = std::fs::read_to_string(path.with_extension("xmf")).unwrap();
+    let grids: Vec<&str> = xmf.split(r#"<Grid Name="strip:broken_links""#).skip(1).collect();
+    assert_eq!(grids.len(), 1, "{xmf}");
+    assert!(grids[0].contains(r#"TopologyType="Polyline" NumberOfElements="5" NodesPerElement="2""#), "{xmf}");
+    assert!(grids[0].contains("strip.h5:/frames/000002/strip/broken_links"), "{xmf}");
+    assert!(grids[0].contains("strip.h5:/frames/000002/strip/position"), "{xmf}");
+    // the crack runs across the neck: its width (three particles, two spacings) to within one spacing
+    let (crack, fragments) = (monitor_column(&path, "shell:strip:crack_length"), monitor_column(&path, "shell:strip:fragments"));
+    let neck = 2.0 * SPACING;
+    eprintln!("crack length {crack:?} m (neck {neck} m), fragments {fragments:?}");
+    assert_eq!((crack[0], *fragments.last().unwrap()), (0.0, 2.0));
+    assert!((crack.last().unwrap() - neck).abs() <= SPACING, "crack length {crack:?}");
+}
+
+#[test]
+fn a_shell_that_does_not_break_writes_no_links() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = strip(&notched_strip_mesh(dir.path())).replace(&format!("[material.fracture]\nstrain = {STRAIN}\n"), "");
+    let path = run_strip(dir.path(), &text, 0.001, 0.001);
+    let f = hdf5::File::open(&path).unwrap();
+    assert!(f.group("links").is_err());
+    let names = f.group("frames/000001/strip").unwrap().member_names().unwrap();
+    assert!(!names.iter().any(|n| n.contains("link")), "{names:?}");
+    assert!(!std::fs::read_to_string(path.with_extension("xmf")).unwrap().contains("Polyline"));
+}

@@ -72,6 +72,7 @@ impl Sample {
                     ("thickness", FieldData::Scalar(&self.shell_thickness)),
                     ("id", FieldData::Int(&self.shell_id)),
                 ],
+                links: None,
             },
             BodyFrame {
                 name: "fluid",
@@ -79,6 +80,7 @@ impl Sample {
                     ("position", FieldData::Vector(&self.fluid_pos)),
                     ("density", FieldData::Scalar(&self.fluid_density)),
                 ],
+                links: None,
             },
         ]
     }
@@ -302,23 +304,24 @@ fn invalid_frames_write_nothing() {
     let short = vec![1.0];
     let scalar_pos = vec![0.0; 2];
     let frames = [
-        vec![BodyFrame { name: "a", fields: vec![("mass", FieldData::Scalar(&scalar_pos))] }],
-        vec![BodyFrame { name: "a", fields: vec![("position", FieldData::Scalar(&scalar_pos))] }],
+        vec![BodyFrame { name: "a", fields: vec![("mass", FieldData::Scalar(&scalar_pos))], links: None }],
+        vec![BodyFrame { name: "a", fields: vec![("position", FieldData::Scalar(&scalar_pos))], links: None }],
         vec![BodyFrame {
             name: "a",
             fields: vec![("position", FieldData::Vector(&pos)), ("mass", FieldData::Scalar(&short))],
+            links: None,
         }],
         vec![
-            BodyFrame { name: "a", fields: vec![("position", FieldData::Vector(&pos))] },
-            BodyFrame { name: "a", fields: vec![("position", FieldData::Vector(&pos))] },
+            BodyFrame { name: "a", fields: vec![("position", FieldData::Vector(&pos))], links: None },
+            BodyFrame { name: "a", fields: vec![("position", FieldData::Vector(&pos))], links: None },
         ],
-        vec![BodyFrame { name: "a/b", fields: vec![("position", FieldData::Vector(&pos))] }],
+        vec![BodyFrame { name: "a/b", fields: vec![("position", FieldData::Vector(&pos))], links: None }],
     ];
     for bodies in &frames {
         let err = writer.write_frame(0.0, 0, bodies).unwrap_err();
         assert!(matches!(err, OutputError::Invalid { .. }), "{err}");
     }
-    let ok = [BodyFrame { name: "a", fields: vec![("position", FieldData::Vector(&pos))] }];
+    let ok = [BodyFrame { name: "a", fields: vec![("position", FieldData::Vector(&pos))], links: None }];
     assert!(writer.write_frame(f64::NAN, 0, &ok).is_err());
     assert_eq!(writer.frame_count(), 0);
     writer.write_frame(0.0, 0, &ok).unwrap();

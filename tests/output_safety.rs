@@ -148,6 +148,7 @@ fn a_second_run_leaves_the_output_of_a_running_one_intact() {
         let frame = fissure::output::BodyFrame {
             name: "b",
             fields: vec![("position", fissure::output::FieldData::Vector(&positions))],
+            links: None,
         };
         writer.write_frame(k as f64, k, &[frame]).unwrap();
     }

@@ -16,8 +16,8 @@ use ndarray::ArrayView2;
 
 use super::xdmf::XdmfDoc;
 use super::{
-    check_name, iso8601_utc, BodyFrame, Context, FieldData, OutputError, RunMeta, RunStatus, Target, POSITION_FIELD,
-    UNITS,
+    check_name, iso8601_utc, BodyFrame, Context, FieldData, LinkFrame, OutputError, RunMeta, RunStatus, Target,
+    BROKEN_LINKS, BROKEN_LINK_TIME, POSITION_FIELD, UNITS,
 };
 
 /// Rows per chunk of a series dataset.
@@ -66,6 +66,8 @@ pub struct OutputWriter {
     series_group: Group,
     series: BTreeMap<String, Series>,
     frame_count: usize,
+    /// The bodies whose link list is in `/links` so far, and its length.
+    links: BTreeMap<String, usize>,
     xdmf: XdmfDoc,
     finished: bool,
     /// Set by a write that HDF5 failed: later writes are refused (see `check_writable`).
@@ -100,6 +102,7 @@ impl OutputWriter {
             series_group,
             series: BTreeMap::new(),
             frame_count: 0,
+            links: BTreeMap::new(),
             xdmf,
             finished: false,
             broken: None,
@@ -151,14 +154,22 @@ impl OutputWriter {
     /// XDMF sidecar.
     ///
     /// Nothing is written when the frame is invalid: non-finite time, bad or
-    /// duplicate body/field names, a body without a vector `position`, or a
-    /// field whose length differs from the number of positions.
+    /// duplicate body/field names, a body without a vector `position`, a
+    /// field whose length differs from the number of positions, or links
+    /// that name a missing particle or differ in number from the body's list.
+    ///
+    /// A body with links gets its link list under `/links/<body>/` the first
+    /// time it is written, and its broken links in every frame.
     pub fn write_frame(&mut self, time: f64, step: u64, bodies: &[BodyFrame]) -> Result<(), OutputError> {
         self.check_frame(time, bodies)?;
         self.check_writable()?;
         self.reserve(frame_bytes(bodies))?;
         let index = self.frame_count;
         let name = frame_group_name(index);
+        if let Err(err) = self.write_link_lists(bodies) {
+            self.broken = Some(err.to_string());
+            return Err(err);
+        }
         if let Err(err) = self.write_frame_group(&name, time, step, bodies) {
             // Best effort: leave no half-written frame behind.
             let _ = self.frames.unlink(&name);
@@ -299,6 +310,26 @@ impl OutputWriter {
         put_scalar(&self.file, &self.path, "complete", &complete)
     }
 
+    /// Writes `/links/<body>/pairs` and `rest_length` for the bodies with links that have none yet.
+    fn write_link_lists(&mut self, bodies: &[BodyFrame]) -> Result<(), OutputError> {
+        for body in bodies {
+            let Some(links) = &body.links else { continue };
+            if self.links.contains_key(body.name) {
+                continue;
+            }
+            let root = match self.file.group("links") {
+                Ok(g) => g,
+                Err(_) => self.file.create_group("links").ctx(&self.path, || "cannot create /links")?,
+            };
+            let what = || format!("cannot write /links/{}", body.name);
+            let group = root.create_group(body.name).ctx(&self.path, what)?;
+            write_pairs(&group, "pairs", links.pairs).ctx(&self.path, what)?;
+            group.new_dataset_builder().with_data(links.rest_length).create("rest_length").ctx(&self.path, what)?;
+            self.links.insert(body.name.to_owned(), links.pairs.len());
+        }
+        Ok(())
+    }
+
     fn write_frame_group(&self, name: &str, time: f64, step: u64, bodies: &[BodyFrame]) -> Result<(), OutputError> {
         let group = self.frames.create_group(name).ctx(&self.path, || format!("cannot create /frames/{name}"))?;
         put_scalar(&group, &self.path, "time", &time)?;
@@ -310,6 +341,10 @@ impl OutputWriter {
             for (field, data) in &body.fields {
                 write_field(&body_group, field, data)
                     .ctx(&self.path, || format!("cannot write /frames/{name}/{}/{field}", body.name))?;
+            }
+            if let Some(links) = &body.links {
+                write_broken(&body_group, links)
+                    .ctx(&self.path, || format!("cannot write the broken links of /frames/{name}/{}", body.name))?;
             }
         }
         Ok(())
@@ -355,6 +390,32 @@ impl OutputWriter {
                     data.len()
                 )));
             }
+        }
+        match &body.links {
+            Some(links) => self.check_links(body.name, links, n, &names),
+            None => Ok(()),
+        }
+    }
+
+    /// A body's links: one rest length and one break time per link, particles that exist, the same number of
+    /// links as the list already written, and no field of the broken links' names.
+    fn check_links(&self, body: &str, links: &LinkFrame, n: usize, fields: &HashSet<&str>) -> Result<(), OutputError> {
+        let m = links.pairs.len();
+        if links.rest_length.len() != m || links.break_time.len() != m {
+            return Err(self.invalid(format!(
+                "body {body:?}: {m} links but {} rest lengths and {} break times",
+                links.rest_length.len(),
+                links.break_time.len()
+            )));
+        }
+        if let Some(p) = links.pairs.iter().find(|p| p.iter().any(|&i| i as usize >= n)) {
+            return Err(self.invalid(format!("body {body:?}: link {p:?} names a particle beyond its {n}")));
+        }
+        if let Some(&written) = self.links.get(body).filter(|&&w| w != m) {
+            return Err(self.invalid(format!("body {body:?}: {m} links, but its list in /links has {written}")));
+        }
+        if let Some(f) = [BROKEN_LINKS, BROKEN_LINK_TIME].into_iter().find(|f| fields.contains(f)) {
+            return Err(self.invalid(format!("body {body:?}: field {f:?} is the name of its broken links")));
         }
         Ok(())
     }
@@ -422,6 +483,10 @@ fn frame_bytes(bodies: &[BodyFrame]) -> u64 {
             };
             bytes += 4096 + (per * data.len()) as u64;
         }
+        if let Some(links) = &body.links {
+            // the link list (written once, counted every time: a bound) and the broken links
+            bytes += 3 * 4096 + 16 * 2 * links.pairs.len() as u64;
+        }
     }
     bytes
 }
@@ -466,6 +531,28 @@ fn write_field(group: &Group, name: &str, data: &FieldData) -> hdf5::Result<Data
             builder.with_data(view).create(name)
         }
     }
+}
+
+/// Writes pairs of particle indices as an `(m, 2)` u32 dataset of `group`.
+fn write_pairs(group: &Group, name: &str, pairs: &[[u32; 2]]) -> hdf5::Result<Dataset> {
+    let flat: Vec<u32> = pairs.iter().flatten().copied().collect();
+    let view = ArrayView2::from_shape((pairs.len(), 2), &flat).expect("two particles per link");
+    group.new_dataset_builder().with_data(view).create(name)
+}
+
+/// Writes the broken links of one frame: their pairs ([`BROKEN_LINKS`]) and break times
+/// ([`BROKEN_LINK_TIME`]), in link order.
+fn write_broken(group: &Group, links: &LinkFrame) -> hdf5::Result<()> {
+    let (pairs, times): (Vec<[u32; 2]>, Vec<f64>) = links
+        .pairs
+        .iter()
+        .zip(links.break_time)
+        .filter(|(_, t)| t.is_finite())
+        .map(|(p, t)| (*p, *t))
+        .unzip();
+    write_pairs(group, BROKEN_LINKS, &pairs)?;
+    group.new_dataset_builder().with_data(&times).create(BROKEN_LINK_TIME)?;
+    Ok(())
 }
 
 fn to_varlen(path: &Path, text: &str) -> Result<VarLenUnicode, OutputError> {

@@ -5,7 +5,8 @@
 //!   fissure did not write (unless forced) and a file another run is writing, and locks it.
 //! * [`OutputWriter`] creates `out.h5`, records the run metadata as root
 //!   attributes, appends particle snapshots under `/frames/NNNNNN/<body>/` and
-//!   time series under `/series/<name>`, and marks the run complete or failed
+//!   time series under `/series/<name>` (and, for bodies with links, the link
+//!   list under `/links/<body>/`), and marks the run complete or failed
 //!   in [`OutputWriter::finish`].
 //! * After every frame the writer flushes the HDF5 file and rewrites
 //!   `out.xmf` beside it, so a run that is killed at any point leaves both
@@ -82,7 +83,34 @@ pub struct BodyFrame<'a> {
     pub name: &'a str,
     /// `(field name, data)` pairs, written in this order.
     pub fields: Vec<(&'a str, FieldData<'a>)>,
+    /// The body's breakable links, for a body that has them (`None` writes nothing of links).
+    pub links: Option<LinkFrame<'a>>,
 }
+
+/// A body's links (pairs of particle indices) and their state at one output time. The list is written once,
+/// under `/links/<body>/`, with the first frame that holds the body; each frame writes its broken links
+/// (`broken_links`, `broken_link_time`), and the XDMF sidecar shows them as line cells.
+#[derive(Debug, Clone, Copy)]
+pub struct LinkFrame<'a> {
+    /// Each link's two particles (indices into the body's fields); the same list in every frame.
+    pub pairs: &'a [[u32; 2]],
+    /// Each link's initial length, m.
+    pub rest_length: &'a [f64],
+    /// When each link broke, s; +∞ while it is intact.
+    pub break_time: &'a [f64],
+}
+
+impl LinkFrame<'_> {
+    /// Number of broken links.
+    pub fn broken_count(&self) -> usize {
+        self.break_time.iter().filter(|t| t.is_finite()).count()
+    }
+}
+
+/// Name of the per-frame dataset of a body's broken links, `(m, 2)` u32.
+pub const BROKEN_LINKS: &str = "broken_links";
+/// Name of the per-frame dataset of their break times, `(m,)` f64, s.
+pub const BROKEN_LINK_TIME: &str = "broken_link_time";
 
 /// Run metadata written as root attributes when the file is created.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -2,7 +2,9 @@
 //! `out.h5`.
 //!
 //! The document is a `Temporal` collection with one `Spatial` collection per
-//! frame, holding one `Uniform` Polyvertex grid per non-empty body. Heavy data
+//! frame, holding one `Uniform` Polyvertex grid per non-empty body, and for a
+//! body with broken links a second grid of line cells (`Polyline`, two nodes
+//! each) over the same positions: the crack. Heavy data
 //! stays in the HDF5 file and is referenced by relative file name, so the two
 //! files can be moved together.
 //!
@@ -14,7 +16,9 @@ use std::fmt::Write as _;
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use super::{frame_group_name, BodyFrame, Context, FieldData, OutputError, POSITION_FIELD};
+use super::{
+    frame_group_name, BodyFrame, Context, FieldData, OutputError, BROKEN_LINKS, BROKEN_LINK_TIME, POSITION_FIELD,
+};
 
 /// Path of the XDMF sidecar of an HDF5 result file: same directory and
 /// stem, extension `xmf`.
@@ -98,8 +102,9 @@ impl XdmfDoc {
         xml
     }
 
-    /// Renders one body as a Polyvertex grid. Bodies without particles are
-    /// left out: XDMF readers cannot read zero-sized arrays.
+    /// Renders one body as a Polyvertex grid, and its broken links, if any, as
+    /// a grid of line cells. Bodies without particles are left out: XDMF
+    /// readers cannot read zero-sized arrays.
     fn render_body(&self, xml: &mut String, frame: &str, body: &BodyFrame) {
         let Some(n) = body.fields.iter().find(|(name, _)| *name == POSITION_FIELD).map(|(_, data)| data.len()) else {
             return;
@@ -129,16 +134,40 @@ impl XdmfDoc {
             xml.push_str("          </Attribute>\n");
         }
         xml.push_str("        </Grid>\n");
+        let m = body.links.map_or(0, |l| l.broken_count());
+        if m == 0 {
+            // no crack yet (XDMF readers cannot read zero-sized arrays)
+            return;
+        }
+        let _ = writeln!(xml, r#"        <Grid Name="{name}:{BROKEN_LINKS}" GridType="Uniform">"#);
+        let _ = writeln!(
+            xml,
+            r#"          <Topology TopologyType="Polyline" NumberOfElements="{m}" NodesPerElement="2">"#
+        );
+        data_item_typed(xml, &format!("{location}/{BROKEN_LINKS}"), m, 2, "UInt", 4);
+        xml.push_str("          </Topology>\n");
+        xml.push_str("          <Geometry GeometryType=\"XYZ\">\n");
+        data_item(xml, &format!("{location}/{POSITION_FIELD}"), n, 3, "Float");
+        xml.push_str("          </Geometry>\n");
+        xml.push_str("          <Attribute Name=\"break_time\" AttributeType=\"Scalar\" Center=\"Cell\">\n");
+        data_item(xml, &format!("{location}/{BROKEN_LINK_TIME}"), m, 1, "Float");
+        xml.push_str("          </Attribute>\n");
+        xml.push_str("        </Grid>\n");
     }
 }
 
 /// Writes an 8-byte `DataItem` of `n` rows and `components` columns that
 /// points at `dataset` (`file.h5:/path/in/file`).
 fn data_item(xml: &mut String, dataset: &str, n: usize, components: usize, number_type: &str) {
+    data_item_typed(xml, dataset, n, components, number_type, 8);
+}
+
+/// [`data_item`] with `precision` bytes per value.
+fn data_item_typed(xml: &mut String, dataset: &str, n: usize, components: usize, number_type: &str, precision: u8) {
     let dims = if components == 1 { n.to_string() } else { format!("{n} {components}") };
     let _ = writeln!(
         xml,
-        r#"            <DataItem Dimensions="{dims}" NumberType="{number_type}" Precision="8" Format="HDF">{dataset}</DataItem>"#
+        r#"            <DataItem Dimensions="{dims}" NumberType="{number_type}" Precision="{precision}" Format="HDF">{dataset}</DataItem>"#
     );
 }
 
