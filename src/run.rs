@@ -3,8 +3,8 @@
 //! are flushed as they are written, and a failed run records why in the file before returning.
 
 use crate::output::{BodyFrame, FieldData, LinkFrame, OutputError, OutputWriter, RunMeta, RunStatus, Target};
-use sph_core::links::Links;
 use crate::scene::Scene;
+use sph_core::links::Links;
 use sph_core::particles::FieldRef;
 use sph_core::schedule::{Energies, GroupReport};
 use sph_core::stage::SimError;

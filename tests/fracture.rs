@@ -340,7 +340,8 @@ fn the_result_file_holds_the_crack_as_line_cells_and_its_length() {
     assert!(grids[0].contains("strip.h5:/frames/000002/strip/broken_links"), "{xmf}");
     assert!(grids[0].contains("strip.h5:/frames/000002/strip/position"), "{xmf}");
     // the crack runs across the neck: its width (three particles, two spacings) to within one spacing
-    let (crack, fragments) = (monitor_column(&path, "shell:strip:crack_length"), monitor_column(&path, "shell:strip:fragments"));
+    let (crack, fragments) =
+        (monitor_column(&path, "shell:strip:crack_length"), monitor_column(&path, "shell:strip:fragments"));
     let neck = 2.0 * SPACING;
     eprintln!("crack length {crack:?} m (neck {neck} m), fragments {fragments:?}");
     assert_eq!((crack[0], *fragments.last().unwrap()), (0.0, 2.0));

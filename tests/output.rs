@@ -525,3 +525,79 @@ fn killed_run_keeps_flushed_frames() {
     assert_eq!(check_xml_nesting(&xml).iter().filter(|t| *t == "Time").count(), 2);
     assert!(describe(&path).unwrap().contains("INCOMPLETE: run did not finish"));
 }
+
+#[test]
+fn links_are_listed_once_and_each_frame_writes_its_broken_ones() {
+    let _guard = no_fork();
+    let dir = tempfile::tempdir().unwrap();
+    let path = out_path(&dir);
+    let mut writer = OutputWriter::create(&path, &meta()).unwrap();
+    // four particles in a square, its four sides and a diagonal; a plain body beside it
+    let pos: Vec<Vector3<f64>> =
+        [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]].iter().map(|p| Vector3::new(p[0], p[1], 0.0)).collect();
+    let pairs = [[0, 1], [0, 2], [0, 3], [1, 2], [2, 3]];
+    let rest = [1.0, 2f64.sqrt(), 1.0, 1.0, 1.0];
+    let inf = f64::INFINITY;
+    let times = [[inf; 5], [inf, 0.5, inf, 0.75, inf]];
+    for (k, t) in times.iter().enumerate() {
+        let links = LinkFrame { pairs: &pairs, rest_length: &rest, break_time: t };
+        let bodies = [
+            BodyFrame { name: "plate", fields: vec![("position", FieldData::Vector(&pos))], links: Some(links) },
+            BodyFrame { name: "other", fields: vec![("position", FieldData::Vector(&pos))], links: None },
+        ];
+        writer.write_frame(k as f64, k as u64, &bodies).unwrap();
+    }
+    // refused, and nothing written: a particle that does not exist, lengths that differ, a changed list,
+    // a field named like the broken links
+    let short = [[0, 1], [1, 2]];
+    let bad = [
+        LinkFrame { pairs: &[[0, 1], [1, 4]], rest_length: &[1.0, 1.0], break_time: &[inf, inf] },
+        LinkFrame { pairs: &pairs, rest_length: &rest[..4], break_time: &times[0] },
+        LinkFrame { pairs: &short, rest_length: &rest[..2], break_time: &times[0][..2] },
+    ];
+    for links in bad {
+        let body = BodyFrame { name: "plate", fields: vec![("position", FieldData::Vector(&pos))], links: Some(links) };
+        let err = writer.write_frame(2.0, 2, &[body]).unwrap_err();
+        assert!(matches!(err, OutputError::Invalid { .. }), "{err}");
+    }
+    let ids = [0i64; 4];
+    let links = LinkFrame { pairs: &pairs, rest_length: &rest, break_time: &times[1] };
+    let fields = vec![("position", FieldData::Vector(&pos)), ("broken_links", FieldData::Int(&ids))];
+    let err = writer.write_frame(2.0, 2, &[BodyFrame { name: "plate", fields, links: Some(links) }]).unwrap_err();
+    assert!(err.to_string().contains("name of its broken links"), "{err}");
+    assert_eq!(writer.frame_count(), 2);
+    writer.finish(RunStatus::Complete).unwrap();
+
+    let file = File::open(&path).unwrap();
+    assert_eq!(members(&file, "/"), ["frames", "links", "series"]);
+    assert_eq!(members(&file, "links"), ["plate"]);
+    let list = file.dataset("links/plate/pairs").unwrap();
+    assert!(list.dtype().unwrap().is::<u32>());
+    assert_eq!(list.read_2d::<u32>().unwrap().into_raw_vec_and_offset().0, [0, 1, 0, 2, 0, 3, 1, 2, 2, 3]);
+    assert_eq!(file.dataset("links/plate/rest_length").unwrap().read_raw::<f64>().unwrap(), rest);
+    assert_eq!(members(&file, "frames/000000/plate"), ["broken_link_time", "broken_links", "position"]);
+    assert_eq!(members(&file, "frames/000000/other"), ["position"]);
+    assert_eq!(file.dataset("frames/000000/plate/broken_links").unwrap().shape(), [0, 2]);
+    let broken = file.dataset("frames/000001/plate/broken_links").unwrap().read_2d::<u32>().unwrap();
+    assert_eq!(broken.into_raw_vec_and_offset().0, [0, 2, 1, 2]);
+    assert_eq!(file.dataset("frames/000001/plate/broken_link_time").unwrap().read_raw::<f64>().unwrap(), [0.5, 0.75]);
+    let info = describe(&path).unwrap();
+    assert!(info.contains("plate: 4 particles; fields: position; broken links: 2\n"), "{info}");
+    assert!(info.contains("other: 4 particles; fields: position\n"), "{info}");
+
+    // the sidecar: line cells over the body's positions in the frame with broken links only
+    let xmf = std::fs::read_to_string(dir.path().join("out.xmf")).unwrap();
+    assert_eq!(xmf.matches("Polyline").count(), 1, "{xmf}");
+    let grid = &xmf[xmf.find(r#"<Grid Name="plate:broken_links""#).expect("a crack grid")..];
+    let grid = &grid[..grid.find("</Grid>").unwrap()];
+    assert!(xmf.find("frame_000001").unwrap() < xmf.find("plate:broken_links").unwrap());
+    for part in [
+        r#"<Topology TopologyType="Polyline" NumberOfElements="2" NodesPerElement="2">"#,
+        r#"<DataItem Dimensions="2 2" NumberType="UInt" Precision="4" Format="HDF">out.h5:/frames/000001/plate/broken_links</DataItem>"#,
+        r#"<DataItem Dimensions="4 3" NumberType="Float" Precision="8" Format="HDF">out.h5:/frames/000001/plate/position</DataItem>"#,
+        r#"<Attribute Name="break_time" AttributeType="Scalar" Center="Cell">"#,
+        r#"<DataItem Dimensions="2" NumberType="Float" Precision="8" Format="HDF">out.h5:/frames/000001/plate/broken_link_time</DataItem>"#,
+    ] {
+        assert!(grid.contains(part), "{part} not in {grid}");
+    }
+}

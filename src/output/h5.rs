@@ -543,13 +543,8 @@ fn write_pairs(group: &Group, name: &str, pairs: &[[u32; 2]]) -> hdf5::Result<Da
 /// Writes the broken links of one frame: their pairs ([`BROKEN_LINKS`]) and break times
 /// ([`BROKEN_LINK_TIME`]), in link order.
 fn write_broken(group: &Group, links: &LinkFrame) -> hdf5::Result<()> {
-    let (pairs, times): (Vec<[u32; 2]>, Vec<f64>) = links
-        .pairs
-        .iter()
-        .zip(links.break_time)
-        .filter(|(_, t)| t.is_finite())
-        .map(|(p, t)| (*p, *t))
-        .unzip();
+    let (pairs, times): (Vec<[u32; 2]>, Vec<f64>) =
+        links.pairs.iter().zip(links.break_time).filter(|(_, t)| t.is_finite()).map(|(p, t)| (*p, *t)).unzip();
     write_pairs(group, BROKEN_LINKS, &pairs)?;
     group.new_dataset_builder().with_data(&times).create(BROKEN_LINK_TIME)?;
     Ok(())

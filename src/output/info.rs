@@ -11,7 +11,7 @@ use std::path::Path;
 use hdf5::types::VarLenUnicode;
 use hdf5::{File, Group, H5Type, IndexType, IterationOrder, Location};
 
-use super::{Context, OutputError, POSITION_FIELD};
+use super::{Context, OutputError, BROKEN_LINKS, BROKEN_LINK_TIME, POSITION_FIELD};
 
 /// Summarises the fissure result file at `path`: run metadata, completion
 /// status, frames, bodies of the last frame and series.
@@ -106,13 +106,12 @@ fn frame_time(frame: &Group) -> String {
 }
 
 fn describe_body(out: &mut String, name: &str, body: &Group, path: &Path) -> Result<(), OutputError> {
-    let fields = sorted_names(body, path)?;
-    let particles = body
-        .dataset(POSITION_FIELD)
-        .ok()
-        .and_then(|d| d.shape().first().copied())
-        .map_or_else(|| "?".to_owned(), |n| n.to_string());
-    let _ = writeln!(out, "  {name}: {particles} particles; fields: {}", fields.join(", "));
+    let mut fields = sorted_names(body, path)?;
+    let rows = |dataset: &str| body.dataset(dataset).ok().and_then(|d| d.shape().first().copied());
+    let particles = rows(POSITION_FIELD).map_or_else(|| "?".to_owned(), |n| n.to_string());
+    let broken = rows(BROKEN_LINKS).map(|m| format!("; broken links: {m}")).unwrap_or_default();
+    fields.retain(|f| f != BROKEN_LINKS && f != BROKEN_LINK_TIME);
+    let _ = writeln!(out, "  {name}: {particles} particles; fields: {}{broken}", fields.join(", "));
     Ok(())
 }
 

@@ -140,10 +140,8 @@ impl XdmfDoc {
             return;
         }
         let _ = writeln!(xml, r#"        <Grid Name="{name}:{BROKEN_LINKS}" GridType="Uniform">"#);
-        let _ = writeln!(
-            xml,
-            r#"          <Topology TopologyType="Polyline" NumberOfElements="{m}" NodesPerElement="2">"#
-        );
+        let _ =
+            writeln!(xml, r#"          <Topology TopologyType="Polyline" NumberOfElements="{m}" NodesPerElement="2">"#);
         data_item_typed(xml, &format!("{location}/{BROKEN_LINKS}"), m, 2, "UInt", 4);
         xml.push_str("          </Topology>\n");
         xml.push_str("          <Geometry GeometryType=\"XYZ\">\n");
