@@ -198,6 +198,101 @@ class Result:
         for i in range(len(self._frames)):
             yield float(self._times[i]), self.frame(i)
 
+    # -- links and fragments ------------------------------------------------------------------------------
+
+    def links(self, body: str) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+        """A body's links: their particles, an (L, 2) array of rows ``i < j``, and their initial lengths (m).
+        Only bodies with breakable links have them (a ``KeyError`` otherwise)."""
+        group = self._file.get("links")
+        if group is None or body not in group:
+            raise KeyError(f"body `{body}` has no links (only a breaking shell has)")
+        pairs = np.asarray(group[body]["pairs"][()], dtype=np.int64).reshape(-1, 2)
+        return pairs, np.asarray(group[body]["rest_length"][()], dtype=np.float64)
+
+    def intact_links(self, body: str, frame: int = -1) -> npt.NDArray[np.int64]:
+        """The links of ``body`` still intact in frame ``frame``: an (k, 2) array of particle indices."""
+        pairs, _ = self.links(body)
+        g = self._body_group(body, frame)
+        broken = np.asarray(g["broken_links"][()], dtype=np.int64).reshape(-1, 2)
+        n = max(int(g["position"].shape[0]), 1)
+        keep = ~np.isin(pairs[:, 0] * n + pairs[:, 1], broken[:, 0] * n + broken[:, 1])
+        return pairs[keep]
+
+    def fragments(self, body: str, frame: int = -1, min_particles: int = 1) -> int:
+        """The pieces of ``body`` in frame ``frame``: connected parts of its intact link graph with at least
+        ``min_particles`` particles. With the default 1 every isolated particle counts, as in the
+        ``shell:<body>:fragments`` monitor; a larger value leaves shed particles out."""
+        n = int(self._body_group(body, frame)["position"].shape[0])
+        links = self.intact_links(body, frame)
+        _, sizes = np.unique(_parts(n, links[:, 0], links[:, 1]), return_counts=True)
+        return int(np.count_nonzero(sizes >= min_particles))
+
+    def petals(
+        self,
+        body: str,
+        center: npt.ArrayLike,
+        r_inner: float,
+        r_outer: float,
+        frame: int = -1,
+        *,
+        normal: npt.ArrayLike | None = None,
+        min_particles: int = 5,
+    ) -> int:
+        """The petals around an impact point: the particles of ``body`` whose initial positions lie in the
+        annulus ``r_inner < r < r_outer`` around ``center`` (r measured in the plate's plane), joined by the
+        links still intact among them in frame ``frame``; radial cracks split the annulus into parts, and
+        each part of at least ``min_particles`` particles is a petal (smaller ones, shed particles, are
+        left out). Returns 0 while the annulus is not cut through (a part still closes around the centre),
+        1 for a single radial crack, k for k of them.
+
+        ``normal`` is the plate's normal; by default the direction in which the body's initial positions
+        spread least (a flat plate's normal). The initial positions are ``position - displacement`` (a
+        shell's frames have both), or the first frame's positions. ``r_inner`` should exceed a spacing or
+        two, so that no link passes near the centre."""
+        if not 0.0 < r_inner < r_outer:
+            raise ValueError(f"the annulus needs 0 < r_inner < r_outer, got {r_inner}, {r_outer}")
+        x0 = self._initial_positions(body, frame)
+        c = np.zeros(3)
+        given = np.asarray(center, dtype=np.float64).ravel()
+        c[: given.size] = given
+        if normal is None:
+            n = np.linalg.svd(x0 - x0.mean(axis=0), full_matrices=False)[2][-1]
+        else:
+            n = np.asarray(normal, dtype=np.float64).ravel()
+            n = n / np.linalg.norm(n)
+        d = x0 - c
+        d -= np.outer(d @ n, n)
+        r = np.linalg.norm(d, axis=1)
+        inside = (r > r_inner) & (r < r_outer)
+        count = int(np.count_nonzero(inside))
+        if count == 0:
+            raise ValueError(f"no particle of `{body}` lies between r = {r_inner} and {r_outer} m")
+        local = np.full(len(x0), -1, dtype=np.int64)
+        local[inside] = np.arange(count)
+        links = local[self.intact_links(body, frame)]
+        a, b = links[(links >= 0).all(axis=1)].T
+        label = _parts(count, a, b)
+        parts, sizes = np.unique(label, return_counts=True)
+        big = parts[sizes >= min_particles]
+        # a part closes around the centre when one of its cycles winds about it: in the double cover that
+        # switches sheets across the ray θ = ±π, a particle then reaches its own copy on the other sheet
+        t1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+        t1 /= np.linalg.norm(t1)
+        theta = np.arctan2(d[inside] @ np.cross(n, t1), d[inside] @ t1)
+        cross = np.abs(theta[a] - theta[b]) > np.pi
+        b2 = np.where(cross, b + count, b)
+        cover = _parts(2 * count, np.concatenate([a, a + count]), np.concatenate([b2, np.where(cross, b, b + count)]))
+        closed = np.unique(label[cover[:count] == cover[count:]])
+        if np.isin(big, closed).any():
+            return 0
+        return len(big)
+
+    def _initial_positions(self, body: str, frame: int) -> npt.NDArray[np.float64]:
+        g = self._body_group(body, frame)
+        if "displacement" in g:
+            return np.asarray(g["position"][()] - g["displacement"][()], dtype=np.float64)
+        return np.asarray(self._body_group(body, 0)["position"][()], dtype=np.float64)
+
     # -- series -------------------------------------------------------------------------------------------
 
     @property
@@ -241,3 +336,18 @@ class Result:
         if name is not None:
             return pd.DataFrame(self.series(name))
         return {n: pd.DataFrame(self.series(n)) for n in self.series_names}
+
+
+def _parts(n: int, a: npt.NDArray[np.int64], b: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
+    """The connected part of each of ``n`` nodes joined by the edges (a[k], b[k]), as the smallest node index
+    in it: labels propagate to the smaller along every edge, with pointer jumping, until nothing changes."""
+    label = np.arange(n, dtype=np.int64)
+    while True:
+        m = np.minimum(label[a], label[b])
+        new = label.copy()
+        np.minimum.at(new, a, m)
+        np.minimum.at(new, b, m)
+        new = new[new]
+        if np.array_equal(new, label):
+            return label
+        label = new
