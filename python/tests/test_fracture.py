@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import h5py
 import numpy as np
@@ -132,7 +133,7 @@ def test_misuse_is_refused(tmp_path: Path) -> None:
             r.links("other")
 
 
-def notched_strip(dir: Path) -> str:
+def notched_strip(dir: Path) -> dict[str, Any]:
     """The notched strip of tests/fracture.rs: 20 by 5 particles at 0.05 m, the two middle columns without
     their edge particles, rubber breaking at ε_R = 0.1; to 10 ms, just after it has broken in two."""
     s, nx, ny = 0.05, 20, 5
@@ -154,36 +155,25 @@ def notched_strip(dir: Path) -> str:
                 if not any(notch(*p) for p in t):
                     lines.append("f " + " ".join(str(index[p]) for p in t))
     (dir / "notched.obj").write_text("\n".join(lines) + "\n")
-    return f"""
-[simulation]
-end_time = 0.01
-output_interval = 0.005
-series_interval = 0.005
-courant = 0.5
-
-[[material]]
-name = "rubber"
-density = 1000.0
-young = 1e6
-poisson = 0.3
-[material.fracture]
-strain = 0.1
-
-[[body]]
-name = "strip"
-kind = "shell"
-material = "rubber"
-spacing = {s}
-shape = {{ type = "file", path = "{dir / "notched.obj"}" }}
-[body.shell]
-thickness = 0.005
-[[body.boundary]]
-fix = ["z", "rx", "ry"]
-"""
+    return {
+        "simulation": {"end_time": 0.01, "output_interval": 0.005, "series_interval": 0.005, "courant": 0.5},
+        "material": [{"name": "rubber", "density": 1000.0, "young": 1e6, "poisson": 0.3, "fracture": {"strain": 0.1}}],
+        "body": [
+            {
+                "name": "strip",
+                "kind": "shell",
+                "material": "rubber",
+                "spacing": s,
+                "shape": {"type": "file", "path": dir / "notched.obj"},
+                "shell": {"thickness": 0.005},
+                "boundary": [{"fix": ["z", "rx", "ry"]}],
+            }
+        ],
+    }
 
 
 def test_a_breaking_strip_is_in_two_fragments(tmp_path: Path) -> None:
-    scene = fissure.Scene.from_str(notched_strip(tmp_path))
+    scene = fissure.Scene.from_dict(notched_strip(tmp_path))
     strip = scene.body("strip")
     x = strip.position
     velocity = np.zeros_like(x)
