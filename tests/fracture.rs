@@ -309,43 +309,55 @@ fn monitor_column(path: &std::path::Path, name: &str) -> Vec<f64> {
 
 #[test]
 fn the_result_file_holds_the_crack_as_line_cells_and_its_length() {
-    // to 10 ms: the neck's five links (three along the strip, two diagonals) are broken at 9.2 ms and the
-    // strip is in two; the crack faces start shedding particles after 11 ms
+    // to 12 ms, a frame and a series row each millisecond: the strip separates near 10 ms, when the neck's
+    // five links (three along the strip, two diagonals) are broken; then the crack faces start shedding
     let dir = tempfile::tempdir().unwrap();
-    let path = run_strip(dir.path(), &strip(&notched_strip_mesh(dir.path())), 0.01, 0.005);
+    let path = run_strip(dir.path(), &strip(&notched_strip_mesh(dir.path())), 0.012, 0.001);
     let f = hdf5::File::open(&path).unwrap();
     let pairs: ndarray::Array2<u32> = f.dataset("links/strip/pairs").unwrap().read().unwrap();
     let rest: Vec<f64> = f.dataset("links/strip/rest_length").unwrap().read_raw().unwrap();
     assert_eq!((pairs.ncols(), rest.len()), (2, pairs.nrows()));
     assert!(rest.iter().all(|&l| (l - SPACING).abs() < 1e-9 || (l - SPACING * 2f64.sqrt()).abs() < 1e-9));
-    let frame = |k: &str| f.group(&format!("frames/{k}/strip")).unwrap();
-    let broken = |k: &str| -> ndarray::Array2<u32> { frame(k).dataset("broken_links").unwrap().read().unwrap() };
-    assert_eq!(broken("000000").shape(), &[0, 2]);
-    let last = broken("000002");
-    let times: Vec<f64> = frame("000002").dataset("broken_link_time").unwrap().read_raw().unwrap();
-    assert_eq!((last.nrows(), times.len()), (5, 5), "{last:?}");
-    assert!(times.iter().all(|&t| t > 0.0 && t <= 0.01), "{times:?}");
-    // each broken link is in the list, and crosses the neck's middle in the initial configuration
-    let x: ndarray::Array2<f64> = frame("000000").dataset("position").unwrap().read().unwrap();
-    for row in last.rows() {
-        assert!(pairs.rows().into_iter().any(|p| p == row), "{row:?} is not a link");
-        let (a, b) = (x[[row[0] as usize, 0]], x[[row[1] as usize, 0]]);
-        assert!(a.min(b) < 0.5 * LENGTH && a.max(b) > 0.5 * LENGTH, "link {row:?} at x₀ {a}, {b}");
-    }
-    // the sidecar: a Polyline grid of the five links in the last frame, none before the first break
-    let xmf = std::fs::read_to_string(path.with_extension("xmf")).unwrap();
-    let grids: Vec<&str> = xmf.split(r#"<Grid Name="strip:broken_links""#).skip(1).collect();
-    assert_eq!(grids.len(), 1, "{xmf}");
-    assert!(grids[0].contains(r#"TopologyType="Polyline" NumberOfElements="5" NodesPerElement="2""#), "{xmf}");
-    assert!(grids[0].contains("strip.h5:/frames/000002/strip/broken_links"), "{xmf}");
-    assert!(grids[0].contains("strip.h5:/frames/000002/strip/position"), "{xmf}");
-    // the crack runs across the neck: its width (three particles, two spacings) to within one spacing
+    let frame = |k: usize| f.group(&format!("frames/{k:06}/strip")).unwrap();
+    let broken = |k: usize| -> ndarray::Array2<u32> { frame(k).dataset("broken_links").unwrap().read().unwrap() };
+    assert_eq!(broken(0).shape(), &[0, 2]);
+    // the first frame in two fragments (frames and series rows at the same times)
     let (crack, fragments) =
         (monitor_column(&path, "shell:strip:crack_length"), monitor_column(&path, "shell:strip:fragments"));
-    let neck = 2.0 * SPACING;
-    eprintln!("crack length {crack:?} m (neck {neck} m), fragments {fragments:?}");
-    assert_eq!((crack[0], *fragments.last().unwrap()), (0.0, 2.0));
-    assert!((crack.last().unwrap() - neck).abs() <= SPACING, "crack length {crack:?}");
+    eprintln!("crack length {crack:?} m, fragments {fragments:?}");
+    let k = fragments.iter().position(|&n| n == 2.0).expect("the strip breaks in two");
+    let (now, times) = (broken(k), frame(k).dataset("broken_link_time").unwrap().read_raw::<f64>().unwrap());
+    assert_eq!(times.len(), now.nrows());
+    assert!(times.iter().all(|&t| t > 0.0 && t <= 0.001 * k as f64), "{times:?}");
+    // each broken link is in the list, and every link across the neck's middle is broken
+    let x: ndarray::Array2<f64> = frame(0).dataset("position").unwrap().read().unwrap();
+    let across = |p: ndarray::ArrayView1<u32>| {
+        let (a, b) = (x[[p[0] as usize, 0]], x[[p[1] as usize, 0]]);
+        a.min(b) < 0.5 * LENGTH && a.max(b) > 0.5 * LENGTH
+    };
+    assert!(now.rows().into_iter().all(|b| pairs.rows().into_iter().any(|p| p == b)), "{now:?}");
+    let neck: Vec<_> = pairs.rows().into_iter().filter(|&p| across(p)).collect();
+    assert_eq!(neck.len(), 5);
+    assert!(neck.iter().all(|p| now.rows().into_iter().any(|b| b == p)), "{now:?}");
+    // the sidecar: a Polyline grid of the broken links in each frame that has some, none before
+    let xmf = std::fs::read_to_string(path.with_extension("xmf")).unwrap();
+    for j in 0..fragments.len() {
+        let m = broken(j).nrows();
+        let frame_xml = xmf.split(&format!(r#"<Grid Name="frame_{j:06}""#)).nth(1).unwrap();
+        let frame_xml = &frame_xml[..frame_xml.find("<Grid Name=\"frame_").unwrap_or(frame_xml.len())];
+        let grids: Vec<&str> = frame_xml.split(r#"<Grid Name="strip:broken_links""#).skip(1).collect();
+        assert_eq!(grids.len(), usize::from(m > 0), "frame {j}: {frame_xml}");
+        if let Some(g) = grids.first() {
+            let cells = format!(r#"TopologyType="Polyline" NumberOfElements="{m}" NodesPerElement="2""#);
+            assert!(g.contains(&cells), "frame {j}: {g}");
+            assert!(g.contains(&format!("strip.h5:/frames/{j:06}/strip/broken_links")), "{g}");
+            assert!(g.contains(&format!("strip.h5:/frames/{j:06}/strip/position")), "{g}");
+        }
+    }
+    // the crack runs across the neck: its width (three particles, two spacings) to within one spacing
+    let width = 2.0 * SPACING;
+    assert_eq!(crack[0], 0.0);
+    assert!((crack[k] - width).abs() <= SPACING, "crack length {} at the separation", crack[k]);
 }
 
 #[test]

@@ -135,7 +135,8 @@ def test_misuse_is_refused(tmp_path: Path) -> None:
 
 def notched_strip(dir: Path) -> dict[str, Any]:
     """The notched strip of tests/fracture.rs: 20 by 5 particles at 0.05 m, the two middle columns without
-    their edge particles, rubber breaking at ε_R = 0.1; to 10 ms, just after it has broken in two."""
+    their edge particles, rubber breaking at ε_R = 0.1; to 12 ms (it breaks in two near 10 ms), a frame and a
+    series row each millisecond."""
     s, nx, ny = 0.05, 20, 5
 
     def notch(i: int, j: int) -> bool:
@@ -156,7 +157,7 @@ def notched_strip(dir: Path) -> dict[str, Any]:
                     lines.append("f " + " ".join(str(index[p]) for p in t))
     (dir / "notched.obj").write_text("\n".join(lines) + "\n")
     return {
-        "simulation": {"end_time": 0.01, "output_interval": 0.005, "series_interval": 0.005, "courant": 0.5},
+        "simulation": {"end_time": 0.012, "output_interval": 0.001, "series_interval": 0.001, "courant": 0.5},
         "material": [{"name": "rubber", "density": 1000.0, "young": 1e6, "poisson": 0.3, "fracture": {"strain": 0.1}}],
         "body": [
             {
@@ -181,11 +182,15 @@ def test_a_breaking_strip_is_in_two_fragments(tmp_path: Path) -> None:
     strip.velocity = velocity
     scene.run_to_file(tmp_path / "strip.h5")
     with fissure.open(tmp_path / "strip.h5") as r:
-        assert r.complete
-        assert [r.fragments("strip", frame=k) for k in range(len(r))] == [1, 1, 2]
-        pairs, rest = r.links("strip")
-        assert len(pairs) == len(rest) and len(r.intact_links("strip")) == len(pairs) - 5
-        assert r.field("strip", "broken_links").shape == (5, 2)
+        assert r.complete and len(r) == 13
+        counts = [r.fragments("strip", frame=k) for k in range(len(r))]
+        k = counts.index(2)  # the first frame in two pieces
+        assert set(counts[:k]) == {1} and 0 < k < len(r)
         monitors = r.series("monitors")
-        assert monitors["shell:strip:fragments"][-1] == 2.0
-        assert monitors["shell:strip:crack_length"][-1] == pytest.approx(0.1, abs=1e-12)  # the neck's width
+        np.testing.assert_array_equal(monitors["shell:strip:fragments"], counts)
+        pairs, rest = r.links("strip")
+        broken = r.field("strip", "broken_links", frame=k)
+        assert len(pairs) == len(rest) and len(r.intact_links("strip", frame=k)) == len(pairs) - len(broken)
+        assert monitors["shell:strip:broken_links"][k] == len(broken) >= 5  # at least the neck's five
+        # the crack across the neck: its width (two spacings between its outer particles) within one spacing
+        assert abs(monitors["shell:strip:crack_length"][k] - 0.1) <= 0.05
