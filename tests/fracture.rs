@@ -280,3 +280,94 @@ fn breaking_does_not_depend_on_the_thread_count() {
     assert!(one.1.iter().any(|&t| f64::from_bits(t).is_finite()), "links break");
     assert!(one == run(2), "1 and 2 threads differ");
 }
+
+/// The notched strip stretched as in the first test, run through the driver to `end` (s) with frames every
+/// `every` (s) into `dir/strip.h5`.
+fn run_strip(dir: &std::path::Path, text: &str, end: f64, every: f64) -> std::path::PathBuf {
+    let text = text
+        .replace("end_time = 0.2\n", &format!("end_time = {end}\n"))
+        .replace("output_interval = 0.2\n", &format!("output_interval = {every}\nseries_interval = {every}\n"));
+    let mut s = scene(&text);
+    let centre = 0.5 * LENGTH;
+    let b = &mut s.world.bodies[0];
+    for i in 0..b.particles.len() {
+        let x = b.particles.position[i].x;
+        b.particles.velocity[i] = Vec3::new(4.0 * (x - centre) / centre, 0.0, 0.0);
+    }
+    run(&mut s, dir, "strip", None);
+    dir.join("strip.h5")
+}
+
+/// Column `name` of the `monitors` series.
+fn monitor_column(path: &std::path::Path, name: &str) -> Vec<f64> {
+    let f = hdf5::File::open(path).unwrap();
+    let columns: Vec<hdf5::types::VarLenUnicode> =
+        f.dataset("series/monitors").unwrap().attr("columns").unwrap().read_raw().unwrap();
+    let c = columns.iter().position(|c| c.as_str() == name).unwrap_or_else(|| panic!("no monitor {name}"));
+    read_series(path, "monitors").iter().map(|row| row[c]).collect()
+}
+
+#[test]
+fn the_result_file_holds_the_crack_as_line_cells_and_its_length() {
+    // to 12 ms, a frame and a series row each millisecond: the strip separates near 10 ms, when the neck's
+    // five links (three along the strip, two diagonals) are broken; then the crack faces start shedding
+    let dir = tempfile::tempdir().unwrap();
+    let path = run_strip(dir.path(), &strip(&notched_strip_mesh(dir.path())), 0.012, 0.001);
+    let f = hdf5::File::open(&path).unwrap();
+    let pairs: ndarray::Array2<u32> = f.dataset("links/strip/pairs").unwrap().read().unwrap();
+    let rest: Vec<f64> = f.dataset("links/strip/rest_length").unwrap().read_raw().unwrap();
+    assert_eq!((pairs.ncols(), rest.len()), (2, pairs.nrows()));
+    assert!(rest.iter().all(|&l| (l - SPACING).abs() < 1e-9 || (l - SPACING * 2f64.sqrt()).abs() < 1e-9));
+    let frame = |k: usize| f.group(&format!("frames/{k:06}/strip")).unwrap();
+    let broken = |k: usize| -> ndarray::Array2<u32> { frame(k).dataset("broken_links").unwrap().read().unwrap() };
+    assert_eq!(broken(0).shape(), &[0, 2]);
+    // the first frame in two fragments (frames and series rows at the same times)
+    let (crack, fragments) =
+        (monitor_column(&path, "shell:strip:crack_length"), monitor_column(&path, "shell:strip:fragments"));
+    eprintln!("crack length {crack:?} m, fragments {fragments:?}");
+    let k = fragments.iter().position(|&n| n == 2.0).expect("the strip breaks in two");
+    let (now, times) = (broken(k), frame(k).dataset("broken_link_time").unwrap().read_raw::<f64>().unwrap());
+    assert_eq!(times.len(), now.nrows());
+    assert!(times.iter().all(|&t| t > 0.0 && t <= 0.001 * k as f64), "{times:?}");
+    // each broken link is in the list, and every link across the neck's middle is broken
+    let x: ndarray::Array2<f64> = frame(0).dataset("position").unwrap().read().unwrap();
+    let across = |p: ndarray::ArrayView1<u32>| {
+        let (a, b) = (x[[p[0] as usize, 0]], x[[p[1] as usize, 0]]);
+        a.min(b) < 0.5 * LENGTH && a.max(b) > 0.5 * LENGTH
+    };
+    assert!(now.rows().into_iter().all(|b| pairs.rows().into_iter().any(|p| p == b)), "{now:?}");
+    let neck: Vec<_> = pairs.rows().into_iter().filter(|&p| across(p)).collect();
+    assert_eq!(neck.len(), 5);
+    assert!(neck.iter().all(|p| now.rows().into_iter().any(|b| b == p)), "{now:?}");
+    // the sidecar: a Polyline grid of the broken links in each frame that has some, none before
+    let xmf = std::fs::read_to_string(path.with_extension("xmf")).unwrap();
+    for j in 0..fragments.len() {
+        let m = broken(j).nrows();
+        let frame_xml = xmf.split(&format!(r#"<Grid Name="frame_{j:06}""#)).nth(1).unwrap();
+        let frame_xml = &frame_xml[..frame_xml.find("<Grid Name=\"frame_").unwrap_or(frame_xml.len())];
+        let grids: Vec<&str> = frame_xml.split(r#"<Grid Name="strip:broken_links""#).skip(1).collect();
+        assert_eq!(grids.len(), usize::from(m > 0), "frame {j}: {frame_xml}");
+        if let Some(g) = grids.first() {
+            let cells = format!(r#"TopologyType="Polyline" NumberOfElements="{m}" NodesPerElement="2""#);
+            assert!(g.contains(&cells), "frame {j}: {g}");
+            assert!(g.contains(&format!("strip.h5:/frames/{j:06}/strip/broken_links")), "{g}");
+            assert!(g.contains(&format!("strip.h5:/frames/{j:06}/strip/position")), "{g}");
+        }
+    }
+    // the crack runs across the neck: its width (three particles, two spacings) to within one spacing
+    let width = 2.0 * SPACING;
+    assert_eq!(crack[0], 0.0);
+    assert!((crack[k] - width).abs() <= SPACING, "crack length {} at the separation", crack[k]);
+}
+
+#[test]
+fn a_shell_that_does_not_break_writes_no_links() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = strip(&notched_strip_mesh(dir.path())).replace(&format!("[material.fracture]\nstrain = {STRAIN}\n"), "");
+    let path = run_strip(dir.path(), &text, 0.001, 0.001);
+    let f = hdf5::File::open(&path).unwrap();
+    assert!(f.group("links").is_err());
+    let names = f.group("frames/000001/strip").unwrap().member_names().unwrap();
+    assert!(!names.iter().any(|n| n.contains("link")), "{names:?}");
+    assert!(!std::fs::read_to_string(path.with_extension("xmf")).unwrap().contains("Polyline"));
+}
