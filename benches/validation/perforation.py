@@ -154,7 +154,6 @@ def count_petals(h5, dx):
     """Petals: connected parts of the intact links among the particles of an annulus around the impact point,
     3 to 6 sphere radii out (past the plug, inside the petals' length)."""
     try:
-        sys.path.insert(0, str(ROOT / "python"))
         import fissure
 
         res = fissure.open(str(h5))
@@ -228,6 +227,7 @@ def main():
     ap.add_argument("--runs", nargs="*", help="run these (names from RUNS)")
     ap.add_argument("--end-time", type=float, default=2.5e-4)
     ap.add_argument("--no-render", action="store_true")
+    ap.add_argument("--reuse", action="store_true", help="analyse the result files already in the output folder")
     args = ap.parse_args()
     if args.check:
         return check()
@@ -243,6 +243,14 @@ def main():
         toml = OUT / f"{name}.toml"
         toml.write_text(scenario(name, arrangement, dx, args.end_time))
         h5 = OUT / f"{name}.h5"
+        if args.reuse and h5.exists() and name in results and "wall_s" in results[name]:
+            r = analyse(h5, name, dx, results[name]["wall_s"])
+            results[name] = r
+            print(json.dumps(r))
+            if not args.no_render:
+                print(f"  render {render(h5, name)}")
+            store.write_text(json.dumps(results, indent=1))
+            continue
         t0 = time.time()
         p = subprocess.run([str(EXE), "run", str(toml), "-o", str(h5), "-q", "--force", "--threads", str(THREADS)],
                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
