@@ -371,3 +371,147 @@ fn a_shell_that_does_not_break_writes_no_links() {
     assert!(!names.iter().any(|n| n.contains("link")), "{names:?}");
     assert!(!std::fs::read_to_string(path.with_extension("xmf")).unwrap().contains("Polyline"));
 }
+
+/// A 0.4 × 0.4 m plate (the strip's rubber, ε_R = 0.1) at spacing 0.02 with an edge slit: the triangles of
+/// the row of cells between y = 0.18 and 0.20 are left out from the left edge to x = 0.1, so no link crosses
+/// the slit (a pre-crack of length a = 0.1 m, a quarter of the width). Written as an OBJ mesh into `dir`.
+fn slit_plate_mesh(dir: &std::path::Path) -> std::path::PathBuf {
+    let (n, dx) = (21usize, 0.02);
+    let mut obj = String::new();
+    for i in 0..n {
+        for j in 0..n {
+            obj += &format!("v {} {} 0\n", i as f64 * dx, j as f64 * dx);
+        }
+    }
+    let id = |i: usize, j: usize| i * n + j + 1;
+    for i in 0..n - 1 {
+        for j in 0..n - 1 {
+            if j == 9 && i < 5 {
+                continue; // the slit: the cells between y = 0.18 and 0.20 for x < 0.1
+            }
+            let [a, b, c, d] = [id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)];
+            obj += &format!("f {a} {b} {c}\nf {a} {c} {d}\n");
+        }
+    }
+    let path = dir.join("slit.obj");
+    std::fs::write(&path, obj).unwrap();
+    path
+}
+
+/// Whether particles `a` and `b` are joined by a path of intact links.
+fn connected(links: &Links, a: usize, b: usize) -> bool {
+    let n = links.damage.len();
+    let (mut seen, mut stack) = (vec![false; n], vec![a]);
+    seen[a] = true;
+    while let Some(i) = stack.pop() {
+        for &k in links.links_of(i) {
+            if links.is_broken(k as usize) {
+                continue;
+            }
+            let [p, q] = links.pair(k as usize).map(|x| x as usize);
+            let j = if p == i { q } else { p };
+            if !seen[j] {
+                seen[j] = true;
+                stack.push(j);
+            }
+        }
+    }
+    seen[b]
+}
+
+/// The pre-cracked plate pulled apart at its top and bottom edges (±0.5 m/s): the first link to break is at
+/// the slit's tip, the crack then runs across the ligament (to the right edge) near the slit's line until the
+/// top edge (particle 20, at (0, 0.4)) is no longer joined to the bottom one (particle 0) by intact links. The load at which the crack starts (the top edge's reaction) is reported against
+/// the load that strains the uncracked section to ε_R (E ε_R h W).
+#[test]
+fn a_precracked_plate_in_tension_tears_across_its_ligament() {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = slit_plate_mesh(dir.path());
+    let text = format!(
+        r#"
+[simulation]
+end_time = 0.08
+output_interval = 0.08
+series_interval = 0.0005
+courant = 0.5
+
+[[material]]
+name = "rubber"
+density = 1000.0
+young = 1e6
+poisson = 0.3
+[material.fracture]
+strain = {STRAIN}
+
+[[body]]
+name = "plate"
+kind = "shell"
+material = "rubber"
+spacing = 0.02
+shape = {{ type = "file", path = "{}" }}
+[body.shell]
+thickness = 0.005
+[[body.boundary]]
+fix = ["z", "rx", "ry"]
+[[body.boundary]]
+region = {{ min = [-0.01, 0.39, -1.0], max = [0.41, 0.41, 1.0] }}
+fix = ["y"]
+velocity = [0.0, 0.5, 0.0]
+[[body.boundary]]
+region = {{ min = [-0.01, -0.01, -1.0], max = [0.41, 0.01, 1.0] }}
+fix = ["y"]
+velocity = [0.0, -0.5, 0.0]
+"#,
+        mesh.display()
+    );
+    let mut s = scene(&text);
+    s.init().unwrap();
+    let mut first: Option<(f64, [f64; 2], f64)> = None;
+    let reaction = |s: &fissure::scene::Scene| {
+        s.monitors().into_iter().find(|(n, _)| n == "support[1]:plate:reaction_y").map(|(_, v)| v).unwrap()
+    };
+    let mut parted = None;
+    while s.time() < 0.08 - 1e-12 && parted.is_none() {
+        s.step().unwrap();
+        let b = &s.world.bodies[0];
+        let links = b.get::<Links>().unwrap();
+        if links.fragments() >= 2 && !connected(links, 20, 0) {
+            parted = Some(s.time());
+        }
+        if first.is_none() && links.broken_count() > 0 {
+            let x0 = &b.get::<sph_shell::ShellData>().unwrap().initial_position;
+            let k = (0..links.len()).find(|&k| links.is_broken(k)).unwrap();
+            let [i, j] = links.pair(k).map(|i| i as usize);
+            let mid = (x0[i] + x0[j]) * 0.5;
+            first = Some((s.time(), [mid.x, mid.y], reaction(&s).abs()));
+        }
+    }
+    let b = &s.world.bodies[0];
+    let links = b.get::<Links>().unwrap();
+    let x0 = &b.get::<sph_shell::ShellData>().unwrap().initial_position;
+    let (t0, at, load) = first.expect("the plate tears");
+    let broken: Vec<[f64; 2]> = (0..links.len())
+        .filter(|&k| links.is_broken(k))
+        .map(|k| {
+            let [i, j] = links.pair(k).map(|i| i as usize);
+            [(x0[i].x + x0[j].x) * 0.5, (x0[i].y + x0[j].y) * 0.5]
+        })
+        .collect();
+    let reach = broken.iter().map(|m| m[0]).fold(0.0, f64::max);
+    let off_line = broken.iter().map(|m| (m[1] - 0.19).abs()).fold(0.0, f64::max);
+    let intact = 1e6 * STRAIN * 0.005 * 0.4;
+    eprintln!(
+        "pre-cracked plate: first break at t = {t0:.4e} s at ({:.3}, {:.3}) (tip at (0.10, 0.19)); load {load:.1} N = {:.3} of \
+         E ε_R h W = {intact:.0} N; parted at {parted:?} s: {} broken links reach x = {reach:.3}, within {off_line:.3} m of the \
+         slit's line; {} fragments",
+        at[0],
+        at[1],
+        load / intact,
+        broken.len(),
+        links.fragments()
+    );
+    assert!((at[0] - 0.1).abs() <= 0.021 && (at[1] - 0.19).abs() <= 0.021, "the first break is at the tip: {at:?}");
+    assert!(load < intact, "the slit concentrates the strain: {load} N against {intact} N");
+    assert!(parted.is_some() && reach >= 0.38, "the crack runs across: reach {reach}, parted {parted:?}");
+    assert!(off_line <= 0.1, "the crack stays near the slit's line: {off_line}");
+}
