@@ -708,4 +708,34 @@ mod tests {
         assert!(omega.y.abs() > 1.0, "the box turns about y: {omega:?}");
         assert!(s.energies(&w).dissipated > 0.0);
     }
+
+    #[test]
+    fn coulomb_friction_takes_at_most_mu_times_the_normal_impulse() {
+        // a 10 g ball hits a fixed box at (5, 0, −10) m/s: the normal impulse stops v_z, friction takes
+        // min(v_x, μ v_z) off v_x (stick at μ = 1)
+        for (mu, vx_after) in [(0.2, 3.0), (0.4, 1.0), (1.0, 0.0)] {
+            let boxed = RigidShape::Box { half_extents: Vec3::new(0.1, 0.1, 0.01) };
+            let mut w = World::new(3);
+            let mut p = ParticleSet::new(vec![Vec3::new(0.0, 0.0, 0.0151)], 1.0, 0.01);
+            p.mass[0] = 0.01;
+            p.velocity[0] = Vec3::new(5.0, 0.0, -10.0);
+            w.bodies.push(Body::new("balls", BodyKind::Particles, p, 0.01));
+            let (data, model) =
+                crate::rigid::RigidData::new(boxed, MassSpec::Mass(1.0), Vec3::zeros(), [false; 6]).unwrap();
+            let mut b = rigid_body("r", data, &model, Vec3::zeros(), Vec3::zeros());
+            b.fixed = true;
+            w.bodies.push(b);
+            let contact = RigidContact::new("c", &w, 0, 1, vec![0.005], ContactMethod::Lagrange, mu);
+            let stages: Vec<Box<dyn Stage>> = vec![Box::new(RigidStage::new(1, "rigid:r")), Box::new(contact)];
+            let mut s = Schedule::new(stages, TimeStepPolicy::Fixed { dt: 1.0 }).unwrap();
+            s.init(&mut w).unwrap();
+            for _ in 0..50 {
+                s.step(&mut w, 1e-5).unwrap();
+            }
+            let v = w.bodies[0].particles.velocity[0];
+            assert!(v.z.abs() < 1e-9 && (v.x - vx_after).abs() < 1e-9, "μ = {mu}: {v:?}");
+            let lost = 0.5 * 0.01 * (125.0 - vx_after * vx_after);
+            assert!((s.energies(&w).dissipated - lost).abs() < 1e-9, "μ = {mu}: {}", s.energies(&w).dissipated);
+        }
+    }
 }
