@@ -27,6 +27,10 @@
 //! Both methods bound the step: the relative motion per step is at most the smallest radius (a ball is never
 //! passed through), and the penalty spring's period (2√(m/k)).
 
+pub mod balls;
+
+pub use balls::BallContact;
+
 use crate::particles::ParticleSet;
 use crate::rigid::RigidData;
 use crate::stage::{Access, EnergyShare, Phase, SimError, Stage, StepCtx, StepLimit};
@@ -51,9 +55,9 @@ pub enum ContactMethod {
 /// Below this sliding speed (m/s) penalty friction is proportional to the speed (regularised Coulomb).
 const SLIDING_SPEED: f64 = 1e-3;
 /// Lagrange contacts are solved until the deepest penetration is below this fraction of the radius.
-const GAP_TOLERANCE: f64 = 1e-9;
-const OUTER_ITERATIONS: usize = 8;
-const PGS_ITERATIONS: usize = 200;
+pub(crate) const GAP_TOLERANCE: f64 = 1e-9;
+pub(crate) const OUTER_ITERATIONS: usize = 8;
+pub(crate) const PGS_ITERATIONS: usize = 200;
 
 /// Velocities and kinetic energy before a Lagrange correction.
 struct Snapshot {
