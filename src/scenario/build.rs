@@ -121,6 +121,7 @@ fn schedule<'s>(
     interactions::planes(cx, &spec.plane, &moving, &mut stages);
     interactions::damping(cx, &spec.damping, &mut stages);
     super::contact::contacts(cx, &spec.contact, &spec.body, materials, &mut stages);
+    super::contact::couplings(cx, &spec.coupling, &spec.body, materials, &mut stages);
     slot(Slot::Coupling, cx, physics, &mut stages);
     slot(Slot::Supports, cx, physics, &mut stages);
     stages.extend(constraints);

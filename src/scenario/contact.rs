@@ -1,12 +1,13 @@
 //! The `[[contact]]` tables: pin-ball contact between the particles of a shell (or particle) body and a rigid
-//! body ([`sph_core::contact::RigidContact`]).
+//! body ([`sph_core::contact::RigidContact`]); and the `[[coupling]]` tables: pin-ball coupling between a fluid
+//! and a shell or particle body ([`sph_core::contact::BallContact`]).
 
 use super::check::{span, Checker};
 use super::materials::Materials;
 use super::physics::StageCx;
-use super::schema::{BodySpec, ContactSpec, Spanned};
+use super::schema::{BodySpec, ContactSpec, CouplingSpec, Spanned};
 use serde::Serialize;
-use sph_core::contact::{ContactMethod, RigidContact};
+use sph_core::contact::{BallContact, ContactMethod, RigidContact};
 use sph_core::stage::Stage;
 use sph_core::world::{BodyKind, World};
 use sph_shell::body::ShellData;
@@ -23,6 +24,161 @@ impl Default for ContactDefaults {
     fn default() -> Self {
         Self { method: "lagrange".into(), damping: 0.0, friction: 0.0 }
     }
+}
+
+/// What `[[coupling]]` keys default to.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CouplingDefaults {
+    pub method: String,
+    pub enforcement: String,
+    pub damping: f64,
+}
+
+impl Default for CouplingDefaults {
+    fn default() -> Self {
+        Self { method: "pinball".into(), enforcement: "lagrange".into(), damping: 0.0 }
+    }
+}
+
+/// The `[[coupling]]` stages, in order.
+pub fn couplings(
+    cx: &mut StageCx,
+    specs: &[Spanned<CouplingSpec>],
+    bodies: &[Spanned<BodySpec>],
+    materials: &Materials,
+    stages: &mut Vec<Box<dyn Stage>>,
+) {
+    let mut pairs: Vec<(usize, usize)> = Vec::new();
+    let d = CouplingDefaults::default();
+    for (k, s) in specs.iter().enumerate() {
+        let cs = s.get_ref();
+        let method = match &cs.method {
+            None => Some(d.method.as_str()),
+            Some(m) => cx.c.one_of(m, &["pinball", "natural"], "coupling method"),
+        };
+        if let (Some("natural"), Some(m)) = (method, &cs.method) {
+            cx.c.err_help(
+                "natural coupling (structure particles as the fluid's moving boundary) is not implemented yet",
+                span(m),
+                "use method = \"pinball\"",
+            );
+            continue;
+        }
+        let Some((fluid, structure)) = fluid_pair(cx, cs) else { continue };
+        if pairs.contains(&(fluid, structure)) {
+            cx.c.err("these two bodies already have a [[coupling]]: one method per pair", span(&cs.bodies));
+            continue;
+        }
+        pairs.push((fluid, structure));
+        let Some(rf) = radius(cx.c, &cs.fluid_radius, 0.5 * cx.world.bodies[fluid].spacing) else { continue };
+        let Some(rs) = radius(cx.c, &cs.structure_radius, coupling_radius(cx.world, structure)) else { continue };
+        let enforcement = match &cs.enforcement {
+            None => Some(d.enforcement.as_str()),
+            Some(e) => cx.c.one_of(e, &["lagrange", "penalty"], "enforcement"),
+        };
+        let method = match enforcement {
+            Some("lagrange") => {
+                cx.c.refuse_keys(
+                    [("stiffness", &cs.stiffness), ("damping", &cs.damping)]
+                        .into_iter()
+                        .filter_map(|(k, v)| Some((k, span(v.as_ref()?)?)))
+                        .collect(),
+                    |k| format!("`{k}` belongs to penalty enforcement; this coupling is `lagrange`"),
+                );
+                ContactMethod::Lagrange
+            }
+            Some(_) => {
+                let damping = cx.c.number(&cs.damping, d.damping, 0.0, 1.0, "damping");
+                let stiffness = match &cs.stiffness {
+                    Some(k) => cx.c.positive(k, "stiffness"),
+                    None => fluid_stiffness(cx.world, fluid, bodies, materials, cx.c),
+                };
+                let (Some(stiffness), Some(damping)) = (stiffness, damping) else { continue };
+                ContactMethod::Penalty { stiffness, damping }
+            }
+            None => continue,
+        };
+        let name = cs.name.as_ref().map(|n| n.get_ref().clone()).unwrap_or_else(|| format!("coupling[{k}]"));
+        let mut stage = BallContact::new(name, cx.world, fluid, structure, [rf, rs], method);
+        if let Some((i, j, depth)) = stage.first_overlap(cx.world) {
+            let w = cx.world;
+            cx.c.err_help(
+                format!(
+                    "at t = 0 the ball of particle {i} of `{}` overlaps that of particle {j} of `{}` by {depth:.3e} m \
+                     (radii {rf:.3e} and {rs:.3e} m)",
+                    w.bodies[fluid].name, w.bodies[structure].name
+                ),
+                span(&cs.bodies),
+                "start the fluid at least the sum of the radii from the structure, or give smaller radii",
+            );
+            continue;
+        }
+        stages.push(Box::new(stage));
+    }
+}
+
+fn radius(c: &mut Checker, v: &Option<Spanned<f64>>, default: f64) -> Option<f64> {
+    match v {
+        Some(r) => c.positive(r, "radius"),
+        None => Some(default),
+    }
+}
+
+/// The coupling's fluid and structure, or `None` (reported) when the pair cannot couple.
+fn fluid_pair(cx: &mut StageCx, cs: &CouplingSpec) -> Option<(usize, usize)> {
+    let names = cs.bodies.get_ref();
+    if names.len() != 2 {
+        cx.c.err(format!("a coupling names two bodies, got {}", names.len()), span(&cs.bodies));
+        return None;
+    }
+    let ids: Vec<Option<usize>> = names.iter().map(|n| cx.refs.resolve(cx.c, cx.world, n)).collect();
+    let (a, b) = (ids[0]?, ids[1]?);
+    let kind = |i: usize| cx.world.bodies[i].kind;
+    let (fluid, structure, at) = match (kind(a), kind(b)) {
+        (BodyKind::Fluid, BodyKind::Fluid) => {
+            cx.c.err("a coupling joins a fluid and a structure, not two fluids", span(&cs.bodies));
+            return None;
+        }
+        (BodyKind::Fluid, _) => (a, b, &names[1]),
+        (_, BodyKind::Fluid) => (b, a, &names[0]),
+        _ => {
+            cx.c.err_help(
+                "a coupling needs one fluid body",
+                span(&cs.bodies),
+                "a shell or particle body meets a rigid body through [[contact]]",
+            );
+            return None;
+        }
+    };
+    match kind(structure) {
+        BodyKind::Shell | BodyKind::Particles => Some((fluid, structure)),
+        k => {
+            let why = match k {
+                BodyKind::Wall => "walls bound the fluid through its own `walls` list",
+                BodyKind::Rigid => {
+                    "a rigid body has no particles to carry balls (fluid–rigid coupling is not implemented yet)"
+                }
+                _ => "only shell and particle bodies carry coupling balls",
+            };
+            cx.c.err(format!("`{}` is a {} body: {why}", at.get_ref(), k.name()), span(at));
+            None
+        }
+    }
+}
+
+/// ρ₀ c₀² Δx of a fluid body's material: a fluid particle's own acoustic stiffness (m c₀²/Δx²).
+fn fluid_stiffness(
+    world: &World,
+    fluid: usize,
+    bodies: &[Spanned<BodySpec>],
+    materials: &Materials,
+    c: &mut Checker,
+) -> Option<f64> {
+    let b = &world.bodies[fluid];
+    let spec = bodies.iter().find(|s| s.get_ref().base.name.get_ref() == &b.name)?;
+    let m = materials.find(c, spec.get_ref().base.material.as_ref()?)?;
+    let c0 = *m.spec.fluid.sound_speed.as_ref()?.get_ref();
+    Some(m.density * c0 * c0 * b.spacing)
 }
 
 /// The `[[contact]]` stages, in order.
@@ -166,6 +322,14 @@ fn shell_stiffness(
     let spec = bodies.iter().find(|s| s.get_ref().base.name.get_ref() == &b.name)?;
     let m = materials.find(c, spec.get_ref().base.material.as_ref()?)?;
     Some(*m.spec.shell.young.as_ref()?.get_ref() * h)
+}
+
+/// A structure's coupling balls close the middle of every cell of a square lattice (Δx/√2) and reach a
+/// shell's faces (h/2): no fluid ball, however small, passes between them without overlapping one.
+fn coupling_radius(world: &World, body: usize) -> f64 {
+    let b = &world.bodies[body];
+    let h = b.get::<ShellData>().and_then(|d| d.thickness.first().copied()).unwrap_or(0.0);
+    (0.5 * h).max(b.spacing / std::f64::consts::SQRT_2)
 }
 
 /// A shell's balls cover its surface without gaps and reach its faces: max(h, Δx) / 2; other bodies Δx / 2.

@@ -6,7 +6,7 @@
 //! own keys in its module under [`super::physics`]. The doc comments are the keys' descriptions in the JSON
 //! Schema (`fissure schema`); `docs/scenarios.md` explains them at length, and a test keeps the two in step.
 
-use super::contact::ContactDefaults;
+use super::contact::{ContactDefaults, CouplingDefaults};
 use super::interactions::{LoadDefaults, PlaneDefaults};
 use super::keys::with_defaults;
 pub use super::keys::Spanned;
@@ -48,6 +48,32 @@ pub struct ScenarioSpec {
     /// Contact between a body's particles (pin-balls) and a rigid body.
     #[serde(default)]
     pub contact: Vec<Spanned<ContactSpec>>,
+    /// Fluid–structure coupling between a fluid and a shell (or particle) body.
+    #[serde(default)]
+    pub coupling: Vec<Spanned<CouplingSpec>>,
+}
+
+/// Coupling between a fluid and a structure (the paper's §2: pin-balls; natural coupling comes later).
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+#[schemars(transform = with_defaults::<CouplingDefaults>)]
+pub struct CouplingSpec {
+    /// Label; `coupling[k]` without it.
+    pub name: Option<Spanned<String>>,
+    /// The two bodies, in either order: a fluid, and a shell or particle body.
+    pub bodies: Spanned<Vec<Spanned<String>>>,
+    /// "pinball": balls on both bodies' particles, in contact when d < R_fluid + R_structure (eq. 24).
+    pub method: Option<Spanned<String>>,
+    /// "lagrange" (no overlap after any step, momentum exact) or "penalty".
+    pub enforcement: Option<Spanned<String>>,
+    /// The fluid's balls' radius (m, > 0); default half the fluid's spacing.
+    pub fluid_radius: Option<Spanned<f64>>,
+    /// The structure's balls' radius (m, > 0); default max(thickness / 2, spacing / √2).
+    pub structure_radius: Option<Spanned<f64>>,
+    /// Penalty: the spring per pair (N/m, > 0); default ρ₀ c₀² Δx of the fluid (its acoustic stiffness).
+    pub stiffness: Option<Spanned<f64>>,
+    /// Penalty: the dashpot's damping ratio, in [0, 1].
+    pub damping: Option<Spanned<f64>>,
 }
 
 /// Contact between the particles of one body, each a ball (pin-ball), and a rigid body.
