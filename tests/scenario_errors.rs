@@ -645,3 +645,84 @@ fn contacts_refuse_bad_input_where_it_is_written() {
     }
     assert!(bad.is_empty(), "{}", bad.join("\n---\n"));
 }
+
+/// The water column on the plate (`scenarios/water_column_plate.toml`), with a wall and a rigid body beside.
+fn coupling_good() -> String {
+    let text = std::fs::read_to_string(common::repo_path("scenarios/water_column_plate.toml")).unwrap();
+    text + r#"
+[[body]]
+name = "tank"
+kind = "wall"
+spacing = 0.01
+shape = { type = "box", min = [2.0, 2.0, 0.0], max = [2.05, 2.05, 0.05] }
+
+[[body]]
+name = "ball"
+kind = "rigid"
+mass = 1.0
+shape = { type = "sphere", radius = 0.01 }
+position = [3.0, 3.0, 1.0]
+"#
+}
+
+#[test]
+fn couplings_refuse_bad_input_where_it_is_written() {
+    let good = coupling_good();
+    common::scene(&good);
+    let bodies = "bodies = [\"water\", \"plate\"]";
+    let mut bad = Vec::new();
+    for (from, to, key, words) in [
+        (bodies, "bodies = [\"water\", \"plat\"]", "coupling[0].bodies", "no body named `plat`"),
+        (bodies, "bodies = [\"water\"]", "coupling[0].bodies", "names two bodies, got 1"),
+        (bodies, "bodies = [\"water\", \"water\"]", "coupling[0].bodies", "not two fluids"),
+        (bodies, "bodies = [\"plate\", \"ball\"]", "coupling[0].bodies", "needs one fluid body"),
+        (bodies, "bodies = [\"water\", \"tank\"]", "coupling[0].bodies", "`tank` is a wall body"),
+        (bodies, "bodies = [\"ball\", \"water\"]", "coupling[0].bodies", "`ball` is a rigid body"),
+        ("method = \"pinball\"", "method = \"natural\"", "coupling[0].method", "not implemented yet"),
+        ("method = \"pinball\"", "method = \"glue\"", "coupling[0].method", "unknown coupling method `glue`"),
+        ("enforcement = \"lagrange\"", "enforcement = \"magic\"", "coupling[0].enforcement", "unknown enforcement"),
+        (
+            "enforcement = \"lagrange\"",
+            "enforcement = \"lagrange\"\nstiffness = 1e6",
+            "coupling[0].stiffness",
+            "belongs to penalty",
+        ),
+        (
+            "enforcement = \"lagrange\"",
+            "enforcement = \"penalty\"\nstiffness = 0.0",
+            "coupling[0].stiffness",
+            "positive",
+        ),
+        (
+            "enforcement = \"lagrange\"",
+            "enforcement = \"penalty\"\ndamping = -0.5",
+            "coupling[0].damping",
+            "must be in [0, 1]",
+        ),
+        (
+            "enforcement = \"lagrange\"",
+            "fluid_radius = -0.001",
+            "coupling[0].fluid_radius",
+            "radius must be a positive number",
+        ),
+        (
+            "enforcement = \"lagrange\"",
+            "structure_radius = 0.02",
+            "coupling[0].bodies",
+            "at t = 0 the ball of particle",
+        ),
+        (
+            "enforcement = \"lagrange\"",
+            "enforcement = \"lagrange\"\n\n[[coupling]]\nbodies = [\"plate\", \"water\"]\nenforcement = \"penalty\"",
+            "coupling[1].bodies",
+            "already have a [[coupling]]",
+        ),
+    ] {
+        assert!(good.contains(from), "test setup: `{from}` not in the scenario");
+        let (msg, _line, _col, k) = first_error(&good.replacen(from, to, 1), to);
+        if k != key || !msg.contains(words) {
+            bad.push(format!("{to}: got {k}: {msg}"));
+        }
+    }
+    assert!(bad.is_empty(), "{}", bad.join("\n---\n"));
+}

@@ -29,6 +29,7 @@ SCRIPTS = [
     ("benches/validation/dam_break_gate.py", []),
     ("benches/validation/twisted_ccx.py", []),
     ("benches/validation/perforation.py", []),
+    ("benches/validation/fsi.py", []),
     ("benches/validation/compare_runs.py", ["--base", "target/release/fissure"]),
     ("benches/study.py", []),
     ("benches/peers/pysph_dam_break.py", []),

@@ -157,6 +157,9 @@ pub struct RigidContact {
     dissipated: f64,
     power: f64,
     force: Vec3,
+    /// The contact's impulse on the second body (the structure; for a rigid contact the rigid body) since
+    /// t = 0, N s: exact for Lagrange (the sum of the steps' impulses), trapezoidal for penalty.
+    impulse: Vec3,
     active: usize,
     penetration: f64,
 }
@@ -192,6 +195,7 @@ impl RigidContact {
             dissipated: 0.0,
             power: 0.0,
             force: Vec3::zeros(),
+            impulse: Vec3::zeros(),
             active: 0,
             penetration: 0.0,
         }
@@ -275,6 +279,7 @@ impl RigidContact {
             impulse_sum += self.stick(world, &touches, &total, dt);
         }
         self.force = -impulse_sum / (dt * dt);
+        self.impulse += self.force * dt;
         self.dissipated -= self.work_since(&before, world, dt);
     }
 
@@ -556,8 +561,10 @@ impl Stage for RigidContact {
     }
     fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
         if let ContactMethod::Penalty { stiffness, damping } = self.method {
+            let before = self.force;
             let power = self.penalty(world, stiffness, damping);
             self.dissipated += 0.5 * (self.power + power) * ctx.dt;
+            self.impulse += (before + self.force) * (0.5 * ctx.dt);
             self.power = power;
         }
         Ok(())
@@ -571,6 +578,9 @@ impl Stage for RigidContact {
             (format!("contact:{n}:force_x"), self.force.x),
             (format!("contact:{n}:force_y"), self.force.y),
             (format!("contact:{n}:force_z"), self.force.z),
+            (format!("contact:{n}:impulse_x"), self.impulse.x),
+            (format!("contact:{n}:impulse_y"), self.impulse.y),
+            (format!("contact:{n}:impulse_z"), self.impulse.z),
             (format!("contact:{n}:active"), self.active as f64),
             (format!("contact:{n}:max_penetration"), self.penetration),
             (format!("contact:{n}:dissipated"), self.dissipated),

@@ -54,6 +54,9 @@ pub struct BallContact {
     power: f64,
     /// Force on body B at the last step (N).
     force: Vec3,
+    /// The contact's impulse on the second body (the structure; for a rigid contact the rigid body) since
+    /// t = 0, N s: exact for Lagrange (the sum of the steps' impulses), trapezoidal for penalty.
+    impulse: Vec3,
     active: usize,
     penetration: f64,
 }
@@ -88,6 +91,7 @@ impl BallContact {
             dissipated: 0.0,
             power: 0.0,
             force: Vec3::zeros(),
+            impulse: Vec3::zeros(),
             active: 0,
             penetration: 0.0,
         }
@@ -165,6 +169,7 @@ impl BallContact {
             pairs = merge(&pairs, next);
         }
         self.force = on_b / (dt * dt);
+        self.impulse += self.force * dt;
     }
 
     /// Projected Gauss–Seidel on g + B P ≥ 0, P ≥ 0, complementary, in pair order.
@@ -341,8 +346,10 @@ impl Stage for BallContact {
     }
     fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
         if let ContactMethod::Penalty { stiffness, damping } = self.method {
+            let before = self.force;
             let power = self.penalty(world, stiffness, damping);
             self.dissipated += 0.5 * (self.power + power) * ctx.dt;
+            self.impulse += (before + self.force) * (0.5 * ctx.dt);
             self.power = power;
         }
         Ok(())
@@ -356,6 +363,9 @@ impl Stage for BallContact {
             (format!("contact:{n}:force_x"), self.force.x),
             (format!("contact:{n}:force_y"), self.force.y),
             (format!("contact:{n}:force_z"), self.force.z),
+            (format!("contact:{n}:impulse_x"), self.impulse.x),
+            (format!("contact:{n}:impulse_y"), self.impulse.y),
+            (format!("contact:{n}:impulse_z"), self.impulse.z),
             (format!("contact:{n}:active"), self.active as f64),
             (format!("contact:{n}:max_penetration"), self.penetration),
             (format!("contact:{n}:dissipated"), self.dissipated),
