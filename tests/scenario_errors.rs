@@ -569,6 +569,20 @@ fn rigid_bodies_refuse_bad_input_where_it_is_written() {
     assert!(msg.contains("`ball` is a rigid body"), "{msg}");
 }
 
+/// Each (from, to, key, words): `good` with `from` replaced by `to` is refused with a first error at `key`
+/// whose message holds `words`; every miss is listed.
+fn refusals(good: &str, cases: &[(&str, &str, &str, &str)]) {
+    let mut bad = Vec::new();
+    for &(from, to, key, words) in cases {
+        assert!(good.contains(from), "test setup: `{from}` not in the scenario");
+        let (msg, _line, _col, k) = first_error(&good.replacen(from, to, 1), to);
+        if k != key || !msg.contains(words) {
+            bad.push(format!("{to}: got {k}: {msg}"));
+        }
+    }
+    assert!(bad.is_empty(), "{}", bad.join("\n---\n"));
+}
+
 /// The sphere on the plate (`scenarios/sphere_on_plate.toml`) without its supports, with a fluid beside it.
 fn contact_good() -> String {
     let text = std::fs::read_to_string(common::repo_path("scenarios/sphere_on_plate.toml")).unwrap();
@@ -594,8 +608,7 @@ shape = { type = "box", min = [0.5, 0.5, 0.0], max = [0.54, 0.54, 0.04] }
 fn contacts_refuse_bad_input_where_it_is_written() {
     let good = contact_good();
     common::scene(&good);
-    let mut bad = Vec::new();
-    for (from, to, key, words) in [
+    let cases = [
         ("bodies = [\"plate\", \"ball\"]", "bodies = [\"plate\", \"bal\"]", "contact[0].bodies", "no body named `bal`"),
         ("bodies = [\"plate\", \"ball\"]", "bodies = [\"plate\"]", "contact[0].bodies", "names two bodies, got 1"),
         ("bodies = [\"plate\", \"ball\"]", "bodies = [\"ball\", \"ball\"]", "contact[0].bodies", "two rigid bodies"),
@@ -636,14 +649,8 @@ fn contacts_refuse_bad_input_where_it_is_written() {
             "contact[0].bodies",
             "at t = 0 the ball of particle",
         ),
-    ] {
-        assert!(good.contains(from), "test setup: `{from}` not in the scenario");
-        let (msg, _line, _col, k) = first_error(&good.replacen(from, to, 1), to);
-        if k != key || !msg.contains(words) {
-            bad.push(format!("{to}: got {k}: {msg}"));
-        }
-    }
-    assert!(bad.is_empty(), "{}", bad.join("\n---\n"));
+    ];
+    refusals(&good, &cases);
 }
 
 /// The water column on the plate (`scenarios/water_column_plate.toml`), with a wall and a rigid body beside.
@@ -670,8 +677,7 @@ fn couplings_refuse_bad_input_where_it_is_written() {
     let good = coupling_good();
     common::scene(&good);
     let bodies = "bodies = [\"water\", \"plate\"]";
-    let mut bad = Vec::new();
-    for (from, to, key, words) in [
+    let cases = [
         (bodies, "bodies = [\"water\", \"plat\"]", "coupling[0].bodies", "no body named `plat`"),
         (bodies, "bodies = [\"water\"]", "coupling[0].bodies", "names two bodies, got 1"),
         (bodies, "bodies = [\"water\", \"water\"]", "coupling[0].bodies", "not two fluids"),
@@ -717,12 +723,6 @@ fn couplings_refuse_bad_input_where_it_is_written() {
             "coupling[1].bodies",
             "already have a [[coupling]]",
         ),
-    ] {
-        assert!(good.contains(from), "test setup: `{from}` not in the scenario");
-        let (msg, _line, _col, k) = first_error(&good.replacen(from, to, 1), to);
-        if k != key || !msg.contains(words) {
-            bad.push(format!("{to}: got {k}: {msg}"));
-        }
-    }
-    assert!(bad.is_empty(), "{}", bad.join("\n---\n"));
+    ];
+    refusals(&good, &cases);
 }

@@ -72,32 +72,20 @@ pub fn couplings(
         pairs.push((fluid, structure));
         let Some(rf) = radius(cx.c, &cs.fluid_radius, 0.5 * cx.world.bodies[fluid].spacing) else { continue };
         let Some(rs) = radius(cx.c, &cs.structure_radius, coupling_radius(cx.world, structure)) else { continue };
-        let enforcement = match &cs.enforcement {
+        let enforcement_choice = match &cs.enforcement {
             None => Some(d.enforcement.as_str()),
             Some(e) => cx.c.one_of(e, &["lagrange", "penalty"], "enforcement"),
         };
-        let method = match enforcement {
-            Some("lagrange") => {
-                cx.c.refuse_keys(
-                    [("stiffness", &cs.stiffness), ("damping", &cs.damping)]
-                        .into_iter()
-                        .filter_map(|(k, v)| Some((k, span(v.as_ref()?)?)))
-                        .collect(),
-                    |k| format!("`{k}` belongs to penalty enforcement; this coupling is `lagrange`"),
-                );
-                ContactMethod::Lagrange
+        let Some(choice) = enforcement_choice else { continue };
+        let at = span(&cs.bodies);
+        let default = |c: &mut Checker| {
+            let k = fluid_stiffness(cx.world, fluid, bodies, materials, c);
+            if k.is_none() {
+                c.err_help("the fluid's material gives no default stiffness", at, "give `stiffness` (N/m)");
             }
-            Some(_) => {
-                let damping = cx.c.number(&cs.damping, d.damping, 0.0, 1.0, "damping");
-                let stiffness = match &cs.stiffness {
-                    Some(k) => cx.c.positive(k, "stiffness"),
-                    None => fluid_stiffness(cx.world, fluid, bodies, materials, cx.c),
-                };
-                let (Some(stiffness), Some(damping)) = (stiffness, damping) else { continue };
-                ContactMethod::Penalty { stiffness, damping }
-            }
-            None => continue,
+            k
         };
+        let Some(method) = enforcement(cx.c, choice, &cs.stiffness, &cs.damping, default) else { continue };
         let name = cs.name.as_ref().map(|n| n.get_ref().clone()).unwrap_or_else(|| format!("coupling[{k}]"));
         let mut stage = BallContact::new(name, cx.world, fluid, structure, [rf, rs], method);
         if let Some((i, j, depth)) = stage.first_overlap(cx.world) {
@@ -267,6 +255,35 @@ fn pair(cx: &mut StageCx, cs: &ContactSpec) -> Option<(usize, usize)> {
 }
 
 /// The contact method, with the penalty's stiffness (its default from the shell's material) and damping.
+/// The enforcement `choice` ("lagrange" or "penalty", already checked) with its keys: Lagrange refuses
+/// `stiffness` and `damping`; penalty takes them, the stiffness from `default_stiffness` when absent (`None`:
+/// already reported).
+fn enforcement(
+    c: &mut Checker,
+    choice: &str,
+    stiffness: &Option<Spanned<f64>>,
+    damping: &Option<Spanned<f64>>,
+    default_stiffness: impl FnOnce(&mut Checker) -> Option<f64>,
+) -> Option<ContactMethod> {
+    if choice == "lagrange" {
+        c.refuse_keys(
+            [("stiffness", stiffness), ("damping", damping)]
+                .into_iter()
+                .filter_map(|(k, v)| Some((k, span(v.as_ref()?)?)))
+                .collect(),
+            |k| format!("`{k}` belongs to penalty enforcement; this one is `lagrange`"),
+        );
+        return Some(ContactMethod::Lagrange);
+    }
+    let damping = c.number(damping, 0.0, 0.0, 1.0, "damping");
+    let stiffness = match stiffness {
+        Some(k) => c.positive(k, "stiffness"),
+        None => default_stiffness(c),
+    };
+    Some(ContactMethod::Penalty { stiffness: stiffness?, damping: damping? })
+}
+
+/// A `[[contact]]`'s method, with the penalty's stiffness (its default from the shell's material) and damping.
 fn method(
     c: &mut Checker,
     cs: &ContactSpec,
@@ -276,37 +293,21 @@ fn method(
     materials: &Materials,
 ) -> Option<ContactMethod> {
     let defaults = ContactDefaults::default();
-    let name = cs.method.as_ref().map(|m| m.get_ref().as_str()).unwrap_or(&defaults.method);
-    match cs.method.as_ref().map_or(Some(name), |m| c.one_of(m, &["lagrange", "penalty"], "contact method"))? {
-        "lagrange" => {
-            c.refuse_keys(
-                [("stiffness", &cs.stiffness), ("damping", &cs.damping)]
-                    .into_iter()
-                    .filter_map(|(k, v)| Some((k, span(v.as_ref()?)?)))
-                    .collect(),
-                |k| format!("`{k}` belongs to penalty contact; this contact is `lagrange`"),
+    let choice = match &cs.method {
+        None => defaults.method.as_str(),
+        Some(m) => c.one_of(m, &["lagrange", "penalty"], "contact method")?,
+    };
+    enforcement(c, choice, &cs.stiffness, &cs.damping, |c| {
+        let k = shell_stiffness(world, body, bodies, materials, c);
+        if k.is_none() {
+            c.err_help(
+                "a penalty contact on a body without a shell needs `stiffness`",
+                span(&cs.bodies),
+                "give the spring stiffness per ball in N/m",
             );
-            Some(ContactMethod::Lagrange)
         }
-        _ => {
-            let damping = c.number(&cs.damping, defaults.damping, 0.0, 1.0, "damping")?;
-            let stiffness = match &cs.stiffness {
-                Some(k) => c.positive(k, "stiffness")?,
-                None => match shell_stiffness(world, body, bodies, materials, c) {
-                    Some(k) => k,
-                    None => {
-                        c.err_help(
-                            "a penalty contact on a body without a shell needs `stiffness`",
-                            span(&cs.bodies),
-                            "give the spring stiffness per ball in N/m",
-                        );
-                        return None;
-                    }
-                },
-            };
-            Some(ContactMethod::Penalty { stiffness, damping })
-        }
-    }
+        k
+    })
 }
 
 /// E h of a shell body's material (the membrane stiffness: a ball's spring as stiff as its own patch).

@@ -59,6 +59,62 @@ pub(crate) const GAP_TOLERANCE: f64 = 1e-9;
 pub(crate) const OUTER_ITERATIONS: usize = 8;
 pub(crate) const PGS_ITERATIONS: usize = 200;
 
+/// What a contact stage books and reports (both kinds share it): stored and dissipated energy, the force and
+/// impulse on its second body, the balls in contact and the deepest penetration left.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Ledger {
+    pub(crate) stored: f64,
+    pub(crate) dissipated: f64,
+    /// Penalty: the power lost at the last force evaluation (for the trapezoidal dissipation).
+    pub(crate) power: f64,
+    /// Force on the second body at the last step (N).
+    pub(crate) force: Vec3,
+    /// Impulse on the second body since t = 0 (N s): exact with Lagrange, trapezoidal with penalty.
+    pub(crate) impulse: Vec3,
+    pub(crate) active: usize,
+    pub(crate) penetration: f64,
+}
+
+impl Ledger {
+    /// A penalty force evaluation: `before` the force of the previous one, `power` the power lost now.
+    pub(crate) fn penalty_step(&mut self, before: Vec3, power: f64, dt: f64) {
+        self.dissipated += 0.5 * (self.power + power) * dt;
+        self.impulse += (before + self.force) * (0.5 * dt);
+        self.power = power;
+    }
+    pub(crate) fn energy(&self) -> EnergyShare {
+        EnergyShare { internal: self.stored, dissipated: self.dissipated, ..Default::default() }
+    }
+    pub(crate) fn monitors(&self, n: &str) -> Vec<(String, f64)> {
+        let mut m = Vec::with_capacity(9);
+        for (what, v) in [("force", self.force), ("impulse", self.impulse)] {
+            for (k, c) in ["x", "y", "z"].iter().enumerate() {
+                m.push((format!("contact:{n}:{what}_{c}"), v[k]));
+            }
+        }
+        m.extend([
+            (format!("contact:{n}:active"), self.active as f64),
+            (format!("contact:{n}:max_penetration"), self.penetration),
+            (format!("contact:{n}:dissipated"), self.dissipated),
+        ]);
+        m
+    }
+}
+
+/// The step limit of a contact: relative motion of at most `rmin` per step at speed `vrel`, and with a
+/// penalty of `stiffness` on balls of mass ≥ `min_mass` the damped spring's central-difference limit.
+pub(crate) fn step_limit(name: &str, rmin: f64, vrel: f64, method: ContactMethod, min_mass: f64) -> Option<StepLimit> {
+    let mut limit = (vrel > 0.0)
+        .then(|| StepLimit { dt: rmin / vrel, reason: format!("contact {name}: relative motion of one ball radius") });
+    if let ContactMethod::Penalty { stiffness, damping } = method {
+        let dt = 2.0 * (min_mass / stiffness).sqrt() * ((1.0 + damping * damping).sqrt() - damping);
+        if limit.as_ref().is_none_or(|l| dt < l.dt) {
+            limit = Some(StepLimit { dt, reason: format!("contact {name}: penalty spring") });
+        }
+    }
+    limit
+}
+
 /// Velocities and kinetic energy before a Lagrange correction.
 struct Snapshot {
     v: Vec<Vec3>,
@@ -152,16 +208,7 @@ pub struct RigidContact {
     touches: Vec<Touch>,
     /// Smallest ball mass (penalty's step limit).
     min_mass: f64,
-    // energy and monitors
-    stored: f64,
-    dissipated: f64,
-    power: f64,
-    force: Vec3,
-    /// The contact's impulse on the second body (the structure; for a rigid contact the rigid body) since
-    /// t = 0, N s: exact for Lagrange (the sum of the steps' impulses), trapezoidal for penalty.
-    impulse: Vec3,
-    active: usize,
-    penetration: f64,
+    ledger: Ledger,
 }
 
 impl RigidContact {
@@ -191,13 +238,7 @@ impl RigidContact {
             candidates: Vec::new(),
             touches: Vec::new(),
             min_mass,
-            stored: 0.0,
-            dissipated: 0.0,
-            power: 0.0,
-            force: Vec3::zeros(),
-            impulse: Vec3::zeros(),
-            active: 0,
-            penetration: 0.0,
+            ledger: Ledger::default(),
         }
     }
 
@@ -248,9 +289,9 @@ impl RigidContact {
     /// Lagrange contacts: position impulses closing every gap at t_{n+1} (see the module's doc).
     fn project(&mut self, world: &mut World, dt: f64) {
         let mut touches = self.narrow_phase(world);
-        self.active = touches.len();
-        self.penetration = 0.0;
-        self.force = Vec3::zeros();
+        self.ledger.active = touches.len();
+        self.ledger.penetration = 0.0;
+        self.ledger.force = Vec3::zeros();
         if touches.is_empty() {
             return;
         }
@@ -268,7 +309,7 @@ impl RigidContact {
             }
             let next = self.narrow_phase(world);
             let worst = next.iter().map(|t| -t.gap / self.radius[t.particle as usize]).fold(0.0, f64::max);
-            self.penetration = next.iter().map(|t| -t.gap).fold(0.0, f64::max);
+            self.ledger.penetration = next.iter().map(|t| -t.gap).fold(0.0, f64::max);
             if worst <= GAP_TOLERANCE {
                 break;
             }
@@ -278,9 +319,9 @@ impl RigidContact {
         if self.friction > 0.0 {
             impulse_sum += self.stick(world, &touches, &total, dt);
         }
-        self.force = -impulse_sum / (dt * dt);
-        self.impulse += self.force * dt;
-        self.dissipated -= self.work_since(&before, world, dt);
+        self.ledger.force = -impulse_sum / (dt * dt);
+        self.ledger.impulse += self.ledger.force * dt;
+        self.ledger.dissipated -= self.work_since(&before, world, dt);
     }
 
     /// Moves the particles of `touches` and the rigid body by the position impulses `imp` (along the
@@ -396,8 +437,8 @@ impl RigidContact {
     /// Penalty forces at the current state; returns their power on the relative motion (W).
     fn penalty(&mut self, world: &mut World, stiffness: f64, damping: f64) -> f64 {
         self.touches = self.narrow_phase(world);
-        self.active = self.touches.len();
-        self.penetration = self.touches.iter().map(|t| -t.gap).fold(0.0, f64::max);
+        self.ledger.active = self.touches.len();
+        self.ledger.penetration = self.touches.iter().map(|t| -t.gap).fold(0.0, f64::max);
         let r = RigidResponse::of(world, self.rigid);
         let p = &world.bodies[self.body].particles;
         let forces: Vec<(Vec3, f64)> = self
@@ -422,7 +463,7 @@ impl RigidContact {
                 (f, lost)
             })
             .collect();
-        self.stored = 0.5 * stiffness * self.touches.iter().map(|t| t.gap * t.gap).sum::<f64>();
+        self.ledger.stored = 0.5 * stiffness * self.touches.iter().map(|t| t.gap * t.gap).sum::<f64>();
         let mut total = Vec3::zeros();
         let lost: f64 = forces.iter().map(|f| f.1).sum();
         for (t, (f, _)) in self.touches.iter().zip(&forces) {
@@ -432,7 +473,7 @@ impl RigidContact {
             crate::rigid::add_force_at(&mut world.bodies[self.rigid], t.point, -f);
             total += f;
         }
-        self.force = -total;
+        self.ledger.force = -total;
         lost
     }
 }
@@ -526,7 +567,7 @@ impl Stage for RigidContact {
         }
         self.broad_phase(world);
         if let ContactMethod::Penalty { stiffness, damping } = self.method {
-            self.power = self.penalty(world, stiffness, damping);
+            self.ledger.power = self.penalty(world, stiffness, damping);
         }
         Ok(())
     }
@@ -540,17 +581,7 @@ impl Stage for RigidContact {
         let vmax = p.velocity.par_iter().map(|v| v.norm()).reduce(|| 0.0, f64::max);
         let vrel = b.particles.velocity[0].norm() + d.angular_velocity().norm() * bound + vmax;
         let rmin = self.radius.iter().copied().fold(f64::INFINITY, f64::min);
-        let mut limit = (vrel > 0.0).then(|| StepLimit {
-            dt: rmin / vrel,
-            reason: format!("contact {}: relative motion of one ball radius", self.name),
-        });
-        if let ContactMethod::Penalty { stiffness, damping } = self.method {
-            let dt = 2.0 * (self.min_mass / stiffness).sqrt() * ((1.0 + damping * damping).sqrt() - damping);
-            if limit.as_ref().is_none_or(|l| dt < l.dt) {
-                limit = Some(StepLimit { dt, reason: format!("contact {}: penalty spring", self.name) });
-            }
-        }
-        limit
+        step_limit(&self.name, rmin, vrel, self.method, self.min_mass)
     }
     fn after_drift(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
         self.broad_phase(world);
@@ -561,30 +592,17 @@ impl Stage for RigidContact {
     }
     fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
         if let ContactMethod::Penalty { stiffness, damping } = self.method {
-            let before = self.force;
+            let before = self.ledger.force;
             let power = self.penalty(world, stiffness, damping);
-            self.dissipated += 0.5 * (self.power + power) * ctx.dt;
-            self.impulse += (before + self.force) * (0.5 * ctx.dt);
-            self.power = power;
+            self.ledger.penalty_step(before, power, ctx.dt);
         }
         Ok(())
     }
     fn energy(&self, _world: &World) -> EnergyShare {
-        EnergyShare { internal: self.stored, dissipated: self.dissipated, ..Default::default() }
+        self.ledger.energy()
     }
     fn monitors(&self, _world: &World) -> Vec<(String, f64)> {
-        let n = &self.name;
-        vec![
-            (format!("contact:{n}:force_x"), self.force.x),
-            (format!("contact:{n}:force_y"), self.force.y),
-            (format!("contact:{n}:force_z"), self.force.z),
-            (format!("contact:{n}:impulse_x"), self.impulse.x),
-            (format!("contact:{n}:impulse_y"), self.impulse.y),
-            (format!("contact:{n}:impulse_z"), self.impulse.z),
-            (format!("contact:{n}:active"), self.active as f64),
-            (format!("contact:{n}:max_penetration"), self.penetration),
-            (format!("contact:{n}:dissipated"), self.dissipated),
-        ]
+        self.ledger.monitors(&self.name)
     }
 }
 

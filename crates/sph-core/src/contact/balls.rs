@@ -19,7 +19,7 @@
 //! **Penalty**: F = k (−g) n − c v_n n (never pulling), c = 2ζ √(k μ) with μ the pair's reduced mass;
 //! stored ½ k g², dissipation as for the rigid contact.
 
-use super::{ContactMethod, GAP_TOLERANCE, OUTER_ITERATIONS, PGS_ITERATIONS};
+use super::{step_limit, ContactMethod, Ledger, GAP_TOLERANCE, OUTER_ITERATIONS, PGS_ITERATIONS};
 use crate::stage::{Access, EnergyShare, Phase, SimError, Stage, StepCtx, StepLimit};
 use crate::world::{BodyId, World};
 use crate::Vec3;
@@ -49,16 +49,8 @@ pub struct BallContact {
     bvh: Bvh,
     workspace: BvhWorkspace,
     pairs: Vec<Pair>,
-    stored: f64,
-    dissipated: f64,
-    power: f64,
-    /// Force on body B at the last step (N).
-    force: Vec3,
-    /// The contact's impulse on the second body (the structure; for a rigid contact the rigid body) since
-    /// t = 0, N s: exact for Lagrange (the sum of the steps' impulses), trapezoidal for penalty.
-    impulse: Vec3,
-    active: usize,
-    penetration: f64,
+
+    ledger: Ledger,
 }
 
 fn ball_box(x: Vec3, half: f64) -> Aabb {
@@ -87,13 +79,7 @@ impl BallContact {
             bvh: Bvh::from_leaves(BvhBuildStrategy::Binned, &boxes),
             workspace: BvhWorkspace::default(),
             pairs: Vec::new(),
-            stored: 0.0,
-            dissipated: 0.0,
-            power: 0.0,
-            force: Vec3::zeros(),
-            impulse: Vec3::zeros(),
-            active: 0,
-            penetration: 0.0,
+            ledger: Ledger::default(),
         }
     }
 
@@ -150,9 +136,9 @@ impl BallContact {
     /// Lagrange: position impulses closing every gap at t_{n+1}.
     fn project(&mut self, world: &mut World, dt: f64) {
         let mut pairs = self.touching(world);
-        self.active = pairs.len();
-        self.penetration = 0.0;
-        self.force = Vec3::zeros();
+        self.ledger.active = pairs.len();
+        self.ledger.penetration = 0.0;
+        self.ledger.force = Vec3::zeros();
         if pairs.is_empty() {
             return;
         }
@@ -162,14 +148,14 @@ impl BallContact {
             let imp = self.solve(world, &pairs);
             on_b += self.apply(world, &pairs, &imp, dt);
             let next = self.touching(world);
-            self.penetration = next.iter().map(|p| -p.gap).fold(0.0, f64::max);
-            if self.penetration <= tol {
+            self.ledger.penetration = next.iter().map(|p| -p.gap).fold(0.0, f64::max);
+            if self.ledger.penetration <= tol {
                 break;
             }
             pairs = merge(&pairs, next);
         }
-        self.force = on_b / (dt * dt);
-        self.impulse += self.force * dt;
+        self.ledger.force = on_b / (dt * dt);
+        self.ledger.impulse += self.ledger.force * dt;
     }
 
     /// Projected Gauss–Seidel on g + B P ≥ 0, P ≥ 0, complementary, in pair order.
@@ -237,15 +223,15 @@ impl BallContact {
             }
             on_b -= p.normal * pk;
         }
-        self.dissipated -= work;
+        self.ledger.dissipated -= work;
         on_b
     }
 
     /// Penalty forces at the current state; returns the power lost on the relative motion (W).
     fn penalty(&mut self, world: &mut World, stiffness: f64, damping: f64) -> f64 {
         self.pairs = self.touching(world);
-        self.active = self.pairs.len();
-        self.penetration = self.pairs.iter().map(|p| -p.gap).fold(0.0, f64::max);
+        self.ledger.active = self.pairs.len();
+        self.ledger.penetration = self.pairs.iter().map(|p| -p.gap).fold(0.0, f64::max);
         let (pa, pb) = (&world.bodies[self.a].particles, &world.bodies[self.b].particles);
         let (fa, fb) = (world.bodies[self.a].fixed, world.bodies[self.b].fixed);
         let forces: Vec<(Vec3, f64)> = self
@@ -267,7 +253,7 @@ impl BallContact {
                 (p.normal * fnorm, (stiffness * -p.gap - fnorm) * vn)
             })
             .collect();
-        self.stored = 0.5 * stiffness * self.pairs.iter().map(|p| p.gap * p.gap).sum::<f64>();
+        self.ledger.stored = 0.5 * stiffness * self.pairs.iter().map(|p| p.gap * p.gap).sum::<f64>();
         let mut on_b = Vec3::zeros();
         for (p, (f, _)) in self.pairs.iter().zip(&forces) {
             if !fa {
@@ -280,7 +266,7 @@ impl BallContact {
             }
             on_b -= f;
         }
-        self.force = on_b;
+        self.ledger.force = on_b;
         forces.iter().map(|f| f.1).sum()
     }
 }
@@ -314,7 +300,7 @@ impl Stage for BallContact {
     fn init(&mut self, world: &mut World) -> Result<(), SimError> {
         self.refit(world);
         if let ContactMethod::Penalty { stiffness, damping } = self.method {
-            self.power = self.penalty(world, stiffness, damping);
+            self.ledger.power = self.penalty(world, stiffness, damping);
         }
         Ok(())
     }
@@ -323,19 +309,8 @@ impl Stage for BallContact {
         let vmax = |b: BodyId| world.bodies[b].particles.velocity.par_iter().map(|v| v.norm()).reduce(|| 0.0, f64::max);
         let vrel = vmax(self.a) + vmax(self.b);
         let rmin = self.radius[0].min(self.radius[1]);
-        let mut limit = (vrel > 0.0).then(|| StepLimit {
-            dt: rmin / vrel,
-            reason: format!("contact {}: relative motion of one ball radius", self.name),
-        });
-        if let ContactMethod::Penalty { stiffness, damping } = self.method {
-            let mmin = |b: BodyId| world.bodies[b].particles.mass.iter().copied().fold(f64::INFINITY, f64::min);
-            let m = mmin(self.a).min(mmin(self.b));
-            let dt = 2.0 * (m / stiffness).sqrt() * ((1.0 + damping * damping).sqrt() - damping);
-            if limit.as_ref().is_none_or(|l| dt < l.dt) {
-                limit = Some(StepLimit { dt, reason: format!("contact {}: penalty spring", self.name) });
-            }
-        }
-        limit
+        let mmin = |b: BodyId| world.bodies[b].particles.mass.iter().copied().fold(f64::INFINITY, f64::min);
+        step_limit(&self.name, rmin, vrel, self.method, mmin(self.a).min(mmin(self.b)))
     }
     fn after_drift(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
         self.refit(world);
@@ -346,30 +321,17 @@ impl Stage for BallContact {
     }
     fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
         if let ContactMethod::Penalty { stiffness, damping } = self.method {
-            let before = self.force;
+            let before = self.ledger.force;
             let power = self.penalty(world, stiffness, damping);
-            self.dissipated += 0.5 * (self.power + power) * ctx.dt;
-            self.impulse += (before + self.force) * (0.5 * ctx.dt);
-            self.power = power;
+            self.ledger.penalty_step(before, power, ctx.dt);
         }
         Ok(())
     }
     fn energy(&self, _world: &World) -> EnergyShare {
-        EnergyShare { internal: self.stored, dissipated: self.dissipated, ..Default::default() }
+        self.ledger.energy()
     }
     fn monitors(&self, _world: &World) -> Vec<(String, f64)> {
-        let n = &self.name;
-        vec![
-            (format!("contact:{n}:force_x"), self.force.x),
-            (format!("contact:{n}:force_y"), self.force.y),
-            (format!("contact:{n}:force_z"), self.force.z),
-            (format!("contact:{n}:impulse_x"), self.impulse.x),
-            (format!("contact:{n}:impulse_y"), self.impulse.y),
-            (format!("contact:{n}:impulse_z"), self.impulse.z),
-            (format!("contact:{n}:active"), self.active as f64),
-            (format!("contact:{n}:max_penetration"), self.penetration),
-            (format!("contact:{n}:dissipated"), self.dissipated),
-        ]
+        self.ledger.monitors(&self.name)
     }
 }
 
