@@ -112,15 +112,24 @@ fn radius(c: &mut Checker, v: &Option<Spanned<f64>>, default: f64) -> Option<f64
     }
 }
 
-/// The coupling's fluid and structure, or `None` (reported) when the pair cannot couple.
-fn fluid_pair(cx: &mut StageCx, cs: &CouplingSpec) -> Option<(usize, usize)> {
-    let names = cs.bodies.get_ref();
+/// The two bodies a `table` names (reported when it names another number, or a missing body).
+fn two_bodies<'n>(
+    cx: &mut StageCx,
+    bodies: &'n Spanned<Vec<Spanned<String>>>,
+    table: &str,
+) -> Option<(&'n [Spanned<String>], usize, usize)> {
+    let names = bodies.get_ref();
     if names.len() != 2 {
-        cx.c.err(format!("a coupling names two bodies, got {}", names.len()), span(&cs.bodies));
+        cx.c.err(format!("a {table} names two bodies, got {}", names.len()), span(bodies));
         return None;
     }
     let ids: Vec<Option<usize>> = names.iter().map(|n| cx.refs.resolve(cx.c, cx.world, n)).collect();
-    let (a, b) = (ids[0]?, ids[1]?);
+    Some((names, ids[0]?, ids[1]?))
+}
+
+/// The coupling's fluid and structure, or `None` (reported) when the pair cannot couple.
+fn fluid_pair(cx: &mut StageCx, cs: &CouplingSpec) -> Option<(usize, usize)> {
+    let (names, a, b) = two_bodies(cx, &cs.bodies, "coupling")?;
     let kind = |i: usize| cx.world.bodies[i].kind;
     let (fluid, structure, at) = match (kind(a), kind(b)) {
         (BodyKind::Fluid, BodyKind::Fluid) => {
@@ -217,13 +226,7 @@ pub fn contacts(
 
 /// The contact's particle body and rigid body, or `None` (reported) when the pair cannot touch.
 fn pair(cx: &mut StageCx, cs: &ContactSpec) -> Option<(usize, usize)> {
-    let names = cs.bodies.get_ref();
-    if names.len() != 2 {
-        cx.c.err(format!("a contact names two bodies, got {}", names.len()), span(&cs.bodies));
-        return None;
-    }
-    let ids: Vec<Option<usize>> = names.iter().map(|n| cx.refs.resolve(cx.c, cx.world, n)).collect();
-    let (a, b) = (ids[0]?, ids[1]?);
+    let (names, a, b) = two_bodies(cx, &cs.bodies, "contact")?;
     let kind = |i: usize| cx.world.bodies[i].kind;
     let (body, rigid, at) = match (kind(a), kind(b)) {
         (BodyKind::Rigid, BodyKind::Rigid) => {
