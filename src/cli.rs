@@ -40,6 +40,22 @@ enum Command {
     Schema,
 }
 
+/// SIGINT and SIGTERM stop a run at the next step boundary (a last frame, the file marked "interrupted",
+/// the summary, exit 128 + the signal: 130 or 143); a second one of either exits at once with that code.
+fn stop_on_signals() -> std::io::Result<()> {
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+    let flag = crate::run::stop_flag();
+    let pending = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        // in registration order: a second signal exits at once; the first one is recorded
+        signal_hook::flag::register_conditional_shutdown(sig, 128 + sig, pending.clone())?;
+        signal_hook::flag::register(sig, pending.clone())?;
+        signal_hook::flag::register_usize(sig, flag.clone(), sig as usize)?;
+    }
+    Ok(())
+}
+
 /// Runs the command line `args` (the first one is the program name) and returns the exit code:
 /// 0 success, 1 the run failed, 2 bad input (scenario, arguments, unreadable file, an output that may not be
 /// written).
@@ -67,6 +83,9 @@ where
             });
             let progress = if quiet { Progress::Quiet } else { Progress::Auto };
             let opts = RunOptions { output, threads: threads.map(usize::from), progress, force };
+            if let Err(e) = stop_on_signals() {
+                eprintln!("warning: cannot install the SIGINT/SIGTERM handlers ({e}): a signal kills the run at once");
+            }
             match crate::run::run(&mut scene, &opts) {
                 Ok(summary) => {
                     println!("{summary}");
@@ -77,6 +96,12 @@ where
                     eprintln!("  results up to t = {time:.6e} s are in {} (marked failed)", output.display());
                     println!("{summary}");
                     1
+                }
+                Err(RunError::Interrupted { signal, time, output, summary }) => {
+                    eprintln!("fissure: stopped by {} at t = {time:.6e} s", crate::run::signal_name(signal));
+                    eprintln!("  results up to there are in {} (marked interrupted)", output.display());
+                    println!("{summary}");
+                    128 + signal as i32
                 }
                 Err(RunError::Output(e @ OutputError::Refused { .. })) => {
                     eprintln!("error: {e}");

@@ -105,6 +105,28 @@ impl std::fmt::Display for RunSummary {
     }
 }
 
+/// The signal that asked the run to stop (0: none). The command line sets it from its SIGINT and SIGTERM
+/// handlers ([`stop_flag`]); the run loop reads it after every step and stops at that step boundary.
+static STOP: std::sync::OnceLock<std::sync::Arc<std::sync::atomic::AtomicUsize>> = std::sync::OnceLock::new();
+
+/// The process-wide stop flag (a signal number, 0 while none arrived), for signal handlers to set.
+pub fn stop_flag() -> std::sync::Arc<std::sync::atomic::AtomicUsize> {
+    STOP.get_or_init(Default::default).clone()
+}
+
+fn stop_requested() -> usize {
+    STOP.get().map_or(0, |f| f.load(std::sync::atomic::Ordering::Relaxed))
+}
+
+/// The name of a stopping signal.
+pub fn signal_name(signal: usize) -> String {
+    match signal as i32 {
+        libc::SIGINT => "SIGINT".into(),
+        libc::SIGTERM => "SIGTERM".into(),
+        s => format!("signal {s}"),
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
     #[error(transparent)]
@@ -113,6 +135,8 @@ pub enum RunError {
     Simulation { error: Box<SimError>, time: f64, output: PathBuf, summary: Box<RunSummary> },
     #[error("cannot start {threads} threads: {message}")]
     Threads { threads: usize, message: String },
+    #[error("interrupted by {} at t = {time:.6e} s\n  output kept in {} (marked interrupted)", signal_name(*signal), output.display())]
+    Interrupted { signal: usize, time: f64, output: PathBuf, summary: Box<RunSummary> },
 }
 
 /// Runs `scene` to its end time, writing `opts.output` (and its XDMF sidecar).
@@ -185,6 +209,7 @@ fn run_in_pool(scene: &mut Scene, opts: &RunOptions, threads: usize) -> Result<R
     let mut reporter = Reporter::new(opts.progress, end, scene.world.particle_count());
     let mut last_dt = 0.0;
 
+    let mut interrupted = 0;
     let result: Result<(), SimError> = (|| {
         scene.init()?;
         // times closer than this are the same output time
@@ -205,6 +230,14 @@ fn run_in_pool(scene: &mut Scene, opts: &RunOptions, threads: usize) -> Result<R
             let target = frames.due(end).min(series.due(end));
             last_dt = scene.step_until(target)?;
             reporter.update(scene.world.time, scene.world.step - steps0, last_dt);
+            // a signal: stop at this step boundary, with a last row of every series and a last frame
+            interrupted = stop_requested();
+            if interrupted != 0 {
+                let t = scene.world.time;
+                write_series(scene, &mut out, &mut tracker, last_dt).map_err(output_failure(t))?;
+                write_frame(scene, &mut out).map_err(output_failure(t))?;
+                return Ok(());
+            }
         }
     })();
     reporter.finish();
@@ -228,6 +261,16 @@ fn run_in_pool(scene: &mut Scene, opts: &RunOptions, threads: usize) -> Result<R
     out.set_attr_f64("wall_time_s", summary.wall.as_secs_f64())?;
     out.set_attr_f64("steps", summary.steps as f64)?;
     match result {
+        Ok(()) if interrupted != 0 => {
+            let message = format!("interrupted by {} at t = {:.6e} s", signal_name(interrupted), scene.world.time);
+            out.finish(RunStatus::Interrupted(message))?;
+            Err(RunError::Interrupted {
+                signal: interrupted,
+                time: scene.world.time,
+                output: opts.output.clone(),
+                summary: Box::new(summary),
+            })
+        }
         Ok(()) => {
             out.finish(RunStatus::Complete)?;
             Ok(summary)

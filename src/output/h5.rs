@@ -281,6 +281,10 @@ impl OutputWriter {
                 self.put_status("failed", 0)?;
                 put_str(&self.file, &self.path, "error", message)?;
             }
+            RunStatus::Interrupted(message) => {
+                self.put_status("interrupted", 0)?;
+                put_str(&self.file, &self.path, "error", message)?;
+            }
         }
         put_str(&self.file, &self.path, "end_time", &end_time)?;
         self.flush()?;

@@ -138,6 +138,9 @@ pub enum RunStatus {
     Complete,
     /// The run stopped on an error; the message is stored in the `error` attribute.
     Failed(String),
+    /// The run was stopped by a signal (SIGINT, SIGTERM) at a step boundary, after a last frame; the message
+    /// is stored in the `error` attribute.
+    Interrupted(String),
 }
 
 /// Errors of the output module. Every variant names the file concerned.
