@@ -55,7 +55,23 @@ pub struct RunSummary {
     pub groups: Vec<GroupReport>,
 }
 
+/// Past this relative balance error a run says that its energy does not add up.
+pub const BALANCE_WARNING: f64 = 0.05;
+
 impl RunSummary {
+    /// A warning when the energy balance is off by more than [`BALANCE_WARNING`] of the largest energy seen.
+    pub fn balance_warning(&self) -> Option<String> {
+        (self.balance_error_rel.abs() > BALANCE_WARNING).then(|| {
+            format!(
+                "the energy balance is off by {:.1} % of the largest energy (more than {:.0} %): a step too long for the \
+                 physics, a term that changes the energy without booking it (the fluid's δ-SPH density diffusion at \
+                 fast impacts), or an instability; check the energy series before trusting the results",
+                100.0 * self.balance_error_rel.abs(),
+                100.0 * BALANCE_WARNING
+            )
+        })
+    }
+
     pub fn particle_steps_per_second(&self) -> f64 {
         self.particles as f64 * self.steps as f64 / self.wall.as_secs_f64().max(1e-9)
     }
@@ -83,6 +99,9 @@ impl std::fmt::Display for RunSummary {
             writeln!(f, "  fracture energy (stored energy released by broken links) {:.6e} J", e.fracture)?;
         }
         writeln!(f, "  energy balance error {:.3e} J ({:.3e} relative)", self.balance_error, self.balance_error_rel)?;
+        if let Some(w) = self.balance_warning() {
+            writeln!(f, "  warning: {w}")?;
+        }
         if self.groups.len() > 1 {
             for g in &self.groups {
                 writeln!(
@@ -259,6 +278,10 @@ fn run_in_pool(scene: &mut Scene, opts: &RunOptions, threads: usize) -> Result<R
         groups: scene.schedule.groups(),
     };
     out.set_attr_f64("wall_time_s", summary.wall.as_secs_f64())?;
+    out.set_attr_f64("balance_error_rel", summary.balance_error_rel)?;
+    if let Some(w) = summary.balance_warning() {
+        out.set_attr_str("warning", &w)?;
+    }
     out.set_attr_f64("steps", summary.steps as f64)?;
     match result {
         Ok(()) if interrupted != 0 => {

@@ -118,3 +118,19 @@ fn coupling_results_do_not_depend_on_the_thread_count() {
         assert!(a.bits == b.bits, "{enforcement}: series differ between 1 and 2 threads");
     }
 }
+
+/// With the fluid's δ-SPH density diffusion on (the default), the fast impact's energy does not add up (the
+/// diffusion changes the fluid's energy without booking it): the run says so in its summary and in the file.
+#[test]
+fn an_energy_balance_that_does_not_close_is_reported() {
+    let text = coarse("lagrange", true, 5e-4).replace("density_diffusion = 0.0\n", "");
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = common::scene(&text);
+    let summary = common::run(&mut s, dir.path(), "c", None);
+    eprintln!("balance {:.3e} relative", summary.balance_error_rel);
+    assert!(summary.balance_error_rel.abs() > fissure::run::BALANCE_WARNING, "{}", summary.balance_error_rel);
+    assert!(summary.to_string().contains("warning: the energy balance is off by"), "{summary}");
+    let f = hdf5::File::open(dir.path().join("c.h5")).unwrap();
+    let w: hdf5::types::VarLenUnicode = f.attr("warning").unwrap().read_scalar().unwrap();
+    assert!(w.as_str().contains("δ-SPH"), "{w}");
+}
