@@ -152,6 +152,7 @@ impl<'s> Physics<'s> for Fluid<'s> {
             }
             let hydrostatic = bs.fluid.hydrostatic.as_ref().is_some_and(|h| *h.get_ref());
             init(&mut body, &params, hydrostatic);
+            supersonic(cx.c, &body, params.eos.c0, bs);
             self.bodies.push((cx.id, params, bs));
         }
         lattice::boundaries(cx, bs, &body);
@@ -165,6 +166,22 @@ impl<'s> Physics<'s> for Fluid<'s> {
         for (id, params, bs) in std::mem::take(&mut self.bodies) {
             stages.push(Box::new(stage(cx, id, params, bs)));
         }
+    }
+}
+
+/// Refuses a fluid that starts at or above its sound speed: weakly compressible SPH assumes the flow far
+/// below it (Mach ≲ 0.1 for incompressible flow; impacts run up to about 0.5), and past Mach 1 its pressure
+/// waves cannot run ahead of the particles.
+fn supersonic(c: &mut Checker, body: &Body, c0: f64, bs: &BodySpec) {
+    let vmax = body.particles.velocity.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    if vmax >= c0 {
+        let at = bs.base.velocity.as_ref().and_then(span).or_else(|| bs.base.initial.first().and_then(span));
+        c.err_help(
+            format!("fluid `{}` starts at {vmax} m/s, not below its sound speed {c0} m/s", bs.base.name.get_ref()),
+            at.or(span(&bs.base.kind)),
+            "weakly compressible SPH needs the flow well below the sound speed (Mach ≲ 0.1 for incompressible flow); \
+             raise the material's `sound_speed` (water: 1482 m/s) or slow the fluid",
+        );
     }
 }
 
