@@ -29,6 +29,9 @@
 //! - [`relaxation`]: dynamic relaxation for static answers ([`ShellRelaxation`]);
 //! - [`newton`]: static equilibrium by Newton's method ([`ShellNewton`]).
 //!
+//! Solids ([`solid`]): total-Lagrangian MLS SPH solids with stress points (§1.2), plane strain in 2-D,
+//! Saint Venant–Kirchhoff behind the [`solid::SolidLaw`] trait (`docs/theory/solid.md`).
+//!
 //! [`shell`] gathers the public types under one path. Its stages are scheduled only for scenes with shell
 //! bodies; nothing here runs for a fluid-only scene. The derivation is in `docs/theory/shell.md`.
 
@@ -44,6 +47,7 @@ pub mod plasticity;
 pub mod relaxation;
 pub mod shapes;
 pub mod shell;
+pub mod solid;
 pub mod stage;
 pub mod support;
 
