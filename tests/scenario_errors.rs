@@ -121,10 +121,11 @@ fn absurd_resolution_is_refused_before_allocating() {
 }
 
 #[test]
-fn unimplemented_kind_says_so() {
-    let (msg, _, _, key) = broken("kind = \"particles\"", "kind = \"solid\"");
+fn an_unknown_kind_is_refused_with_the_kinds_on_offer() {
+    let (msg, _, _, key) = broken("kind = \"particles\"", "kind = \"gel\"");
     assert_eq!(key, "body[0].kind");
-    assert!(msg.contains("not available in this version"), "{msg}");
+    assert!(msg.contains("unknown body kind `gel`"), "{msg}");
+    assert!(msg.contains("particles, fluid, shell, solid, rigid, wall"), "{msg}");
 }
 
 #[test]
@@ -347,9 +348,9 @@ fn keys_of_every_physics_are_known_in_the_shared_tables() {
     let (msg, _, _, key) = broken("density = 1000.0\n", "");
     assert!(key.starts_with("material[0]"), "{key}: {msg}");
     assert!(msg.contains("missing field `density`"), "{msg}");
-    // the kinds on offer are the registered physics
+    // every kind is a registered physics: a solid on this material is refused for its missing modulus
     let (msg, _, _, _) = broken("kind = \"particles\"", "kind = \"solid\"");
-    assert!(msg.contains("available kinds: particles, fluid, wall, shell, rigid"), "{msg}");
+    assert!(msg.contains("material `m` of a solid needs `young`"), "{msg}");
 }
 
 #[test]
@@ -644,4 +645,91 @@ fn contacts_refuse_bad_input_where_it_is_written() {
         }
     }
     assert!(bad.is_empty(), "{}", bad.join("\n---\n"));
+}
+
+const SOLID_GOOD: &str = r#"[simulation]
+dimension = 2
+end_time = 1e-4
+output_interval = 1e-4
+
+[[material]]
+name = "steel"
+density = 7800.0
+young = 200e9
+poisson = 0.3
+
+[[body]]
+name = "bar"
+kind = "solid"
+material = "steel"
+spacing = 0.01
+shape = { type = "box", min = [0.0, 0.0], max = [0.2, 0.04] }
+[body.solid]
+alpha = 0.1
+[[body.boundary]]
+region = { min = [-1.0, -1.0], max = [0.01, 1.0] }
+fix = ["all"]
+
+[[load]]
+body = "bar"
+kind = "force"
+value = [0.0, -1e3]
+region = { min = [0.19, -1.0], max = [1.0, 1.0] }
+"#;
+
+/// The solid scenario with `from` replaced by `to`, refused: the message and the first location's key.
+fn solid_broken(from: &str, to: &str) -> (String, String) {
+    assert!(SOLID_GOOD.contains(from), "test setup: `{from}` not in the scenario");
+    let text = SOLID_GOOD.replacen(from, to, 1);
+    let err = fissure::scenario::load_str(&text, Path::new("bad.toml")).err().expect("accepted");
+    let loc = err.locations()[0].clone().expect("error has a location");
+    (err.to_string(), loc.key)
+}
+
+#[test]
+fn solid_materials_and_tables_are_checked() {
+    common::scene(SOLID_GOOD);
+    common::scene(&SOLID_GOOD.replace("[body.solid]\nalpha = 0.1\n", ""));
+    for (from, to, key, words) in [
+        ("poisson = 0.3", "poisson = 0.5", "material[0].poisson", "poisson"),
+        ("poisson = 0.3", "poisson = -0.1", "material[0].poisson", "poisson"),
+        ("young = 200e9\n", "", "material[0].name", "material `steel` of a solid needs `young`"),
+        ("young = 200e9", "young = -1.0", "material[0].young", "positive"),
+        ("poisson = 0.3", "poisson = 0.3\nshear_factor = 0.8", "material[0].shear_factor", "applies to shells only"),
+        ("alpha = 0.1", "alpha = -1.0", "body[0].solid.alpha", "alpha"),
+        ("alpha = 0.1", "smoothing_ratio = 0.4", "body[0].solid.smoothing_ratio", "smoothing_ratio"),
+        ("alpha = 0.1", "thickness = 0.1", "body[0].solid.thickness", "unknown field `thickness`"),
+        (
+            "shape = { type = \"box\", min = [0.0, 0.0], max = [0.2, 0.04] }",
+            "shape = { type = \"point\", position = [0.0, 0.0] }",
+            "body[0].shape.type",
+            "a solid is not filled from a `point` shape",
+        ),
+    ] {
+        let (msg, k) = solid_broken(from, to);
+        assert_eq!(k, key, "{to}: {msg}");
+        assert!(msg.contains(words), "{to}: {msg}");
+    }
+    // a shell's plasticity on a solid's material: refused, not ignored
+    let (msg, k) = solid_broken("poisson = 0.3", "poisson = 0.3\n[material.plasticity]\nyield_stress = 4e8");
+    assert_eq!(k, "material[0].plasticity", "{msg}");
+    assert!(msg.contains("applies to shells only"), "{msg}");
+}
+
+#[test]
+fn solid_keys_on_another_body_and_degenerate_solids_are_refused() {
+    // [body.solid] on a particles body
+    let (msg, _, _, key) = broken("[[probe]]", "[body.solid]\nalpha = 0.0\n\n[[probe]]");
+    assert_eq!(key, "body[0].solid", "{msg}");
+    assert!(msg.contains("belongs to solid bodies only"), "{msg}");
+    // a single layer of particles in 3-D: every support is flat, no linear fit in three dimensions
+    let flat = SOLID_GOOD
+        .replace("dimension = 2", "dimension = 3")
+        .replace("min = [0.0, 0.0], max = [0.2, 0.04]", "min = [0.0, 0.0, 0.0], max = [0.2, 0.04, 0.01]")
+        .replace("min = [-1.0, -1.0], max = [0.01, 1.0]", "min = [-1.0, -1.0, -1.0], max = [0.01, 1.0, 1.0]")
+        .replace("min = [0.19, -1.0], max = [1.0, 1.0]", "min = [0.19, -1.0, -1.0], max = [1.0, 1.0, 1.0]")
+        .replace("value = [0.0, -1e3]", "value = [0.0, -1e3, 0.0]");
+    let err = fissure::scenario::load_str(&flat, Path::new("bad.toml")).err().expect("accepted");
+    let msg = err.to_string();
+    assert!(msg.contains("solid body `bar`") && msg.contains("degenerate"), "{msg}");
 }

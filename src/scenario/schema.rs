@@ -10,7 +10,7 @@ use super::contact::ContactDefaults;
 use super::interactions::{LoadDefaults, PlaneDefaults};
 use super::keys::with_defaults;
 pub use super::keys::Spanned;
-use super::physics::{fluid, rigid, shell, wall};
+use super::physics::{fluid, rigid, shell, solid, wall};
 use super::probes::ProbeDefaults;
 use super::settings::SimulationDefaults;
 use super::shapes::ShapeDefaults;
@@ -30,7 +30,7 @@ pub struct ScenarioSpec {
     /// Materials, referenced by bodies by name.
     #[serde(default)]
     pub material: Vec<Spanned<MaterialSpec>>,
-    /// The bodies: particles, fluids, walls, shells.
+    /// The bodies: particles, fluids, walls, shells, solids, rigid bodies.
     #[serde(default)]
     pub body: Vec<Spanned<BodySpec>>,
     /// Rigid planes that stop bodies.
@@ -151,6 +151,8 @@ crate::grouped_table! {
         pub fluid: fluid::FluidBodyKeys,
         /// Keys of shell bodies.
         pub shell: shell::ShellBodyKeys,
+        /// Keys of solid bodies.
+        pub solid: solid::SolidBodyKeys,
         /// Keys of rigid bodies.
         pub rigid: rigid::RigidBodyKeys,
     }
@@ -161,7 +163,7 @@ crate::key_group! {
     pub struct BodyBase {
         /// Unique, no `/`; names the body's group in the output.
         pub name: Spanned<String>,
-        /// "particles", "fluid", "wall", "shell" or "rigid".
+        /// "particles", "fluid", "wall", "shell", "solid" or "rigid".
         pub kind: Spanned<String>,
         /// A `[[material]]` name (optional for walls).
         pub material: Option<Spanned<String>>,

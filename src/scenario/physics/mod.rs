@@ -24,6 +24,7 @@ pub mod fluid;
 pub mod lattice;
 pub mod rigid;
 pub mod shell;
+pub mod solid;
 pub mod wall;
 
 use super::check::{span, Checker};
@@ -43,6 +44,7 @@ pub fn registry<'s>() -> Vec<Box<dyn Physics<'s> + 's>> {
         Box::new(fluid::Fluid::default()),
         Box::new(wall::Wall::default()),
         Box::new(shell::Shell::default()),
+        Box::new(solid::Solid::default()),
         Box::new(rigid::Rigid::default()),
     ]
 }

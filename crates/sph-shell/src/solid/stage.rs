@@ -68,11 +68,13 @@ struct Flux {
 const STRETCH_THRESHOLD: f64 = 1.02;
 
 /// Power iterations for the highest frequency at rest: at most this many, stopping once the Rayleigh
-/// quotient moves by less than [`POWER_TOLERANCE`] (relative) in one iteration.
-const POWER_ITERATIONS: usize = 400;
+/// quotient moves by less than [`POWER_TOLERANCE`] (relative) in one iteration. The highest modes of a body
+/// are many and close (one per corner and edge), so the quotient creeps up slowly: on a 3-D bar of 6 336
+/// particles it was 0.9 % below its value after 200 iterations at iteration 30, 0.55 % at 50, 0.2 % at 100.
+const POWER_ITERATIONS: usize = 60;
 const POWER_TOLERANCE: f64 = 1e-6;
 
-/// The power iteration's Rayleigh quotient approaches ω²_max from below: the step limit uses ω_max times this.
+/// The power iterations' Rayleigh quotient approaches ω²_max from below: the step limit uses ω_max times this.
 const OMEGA_MARGIN: f64 = 1.03;
 
 /// The solid's internal forces.

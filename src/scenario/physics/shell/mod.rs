@@ -21,6 +21,7 @@ use sph_shell::{ShellStage, ShellSupport};
 use std::ops::Range;
 
 pub use mesh::SHELL_SHAPES;
+pub(super) use params::elastic;
 
 crate::key_group! {
     /// The elastic properties of a `[[material]]` (isotropic, linear; used by shell bodies).

@@ -25,17 +25,7 @@ pub(super) fn params(
     };
     let ss = shell.get_ref();
     let (md, d) = (ShellMaterialDefaults::default(), ShellDefaults::default());
-    let young = match &m.shell.young {
-        Some(e) => c.positive(e, "young"),
-        None => {
-            c.err(
-                format!("material `{}` of a shell needs `young` (Young's modulus, Pa)", m.name.get_ref()),
-                span(&m.name),
-            );
-            None
-        }
-    };
-    let poisson = c.number(&m.shell.poisson, md.poisson, 0.0, 0.499, "poisson");
+    let (young, poisson) = elastic(c, m, "a shell");
     let kappa = c.number(&m.shell.shear_factor, md.shear_factor, 1e-3, 1.0, "shear_factor");
     let thickness = c.positive(&ss.thickness, "thickness");
     let ratio = preset.and_then(|p| p.shell.smoothing_ratio).unwrap_or(d.smoothing_ratio);
@@ -109,6 +99,27 @@ pub(super) fn params(
         Some(f) => Some(f?),
     };
     Some((p, relaxation))
+}
+
+/// The elastic keys `young` (required) and `poisson` of material `m`, read for a body of `what` ("a shell",
+/// "a solid"); each `None` when invalid (reported).
+pub(in crate::scenario::physics) fn elastic(
+    c: &mut Checker,
+    m: &MaterialSpec,
+    what: &str,
+) -> (Option<f64>, Option<f64>) {
+    let young = match &m.shell.young {
+        Some(e) => c.positive(e, "young"),
+        None => {
+            c.err(
+                format!("material `{}` of {what} needs `young` (Young's modulus, Pa)", m.name.get_ref()),
+                span(&m.name),
+            );
+            None
+        }
+    };
+    let poisson = c.number(&m.shell.poisson, ShellMaterialDefaults::default().poisson, 0.0, 0.499, "poisson");
+    (young, poisson)
 }
 
 /// `rotary_inertia` or `rotary_inertia_scale` (not both).
