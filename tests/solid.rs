@@ -110,20 +110,6 @@ fn a_front_travels_at_the_bar_speed() {
     }
 }
 
-/// The study behind docs/validation/solid.md: the front speed at three spacings and two Courant factors.
-#[test]
-#[ignore = "study: cargo test --release --test solid -- --ignored --nocapture"]
-fn study_front_speed() {
-    for dim in [2, 3] {
-        for courant in [0.9, 0.5] {
-            for dx in [0.02, 0.01, 0.005] {
-                let c = front_speed(dim, dx, courant);
-                println!("front {dim}-D courant {courant} dx {dx}: {c:.1} m/s, error {:+.3} %", (c / C - 1.0) * 100.0);
-            }
-        }
-    }
-}
-
 /// The times at which the mean of `f` over `idx` changes sign (linear interpolation between steps), stepping
 /// the scene to `until`.
 fn sign_changes(s: &mut Scene, idx: &[usize], until: f64, f: impl Fn(&Scene, usize) -> f64) -> Vec<f64> {
@@ -171,22 +157,24 @@ fn the_first_axial_frequency_of_a_fixed_free_bar_is_c_over_4l() {
     assert!((f / exact - 1.0).abs() < 0.01, "f₁ = {f} vs {exact}");
 }
 
-/// A 2-D (plane strain, ν = 0) cantilever of length L = 1 m and depth H = 0.2 m at `n` particles across the
-/// depth: three columns behind x = 0 held, a total force P = 1 N (per metre of width) down on the tip column,
-/// raised smoothly over 0.2 s, settled by mass-proportional damping c = 1.6 ω₁ (ω₁ of Euler–Bernoulli: below
-/// critical for the first mode, every mode decays about as e^(−0.8 ω₁ t), e^(−10) by t = 0.8 s). Returns the tip deflection (the mean of the tip column) and Timoshenko's
-/// P L³/(3EI) + P L/(κGA), κ = 5/6.
-fn cantilever(n: usize) -> (f64, f64) {
-    let (l, h, e, rho, p) = (1.0, 0.2, 1e7, 1000.0, 1.0);
+/// A 2-D (plane strain, ν = 0) cantilever of length `l` (m) and depth H = 0.2 m at `n` particles across the
+/// depth, with `extra` keys in its `[body.solid]`: three columns behind x = 0 held, a total force P = 1 N (per
+/// metre of width) down on the tip column, raised smoothly over 0.2 l² s, settled by mass-proportional damping
+/// c = 1.6 ω₁ (ω₁ of Euler–Bernoulli: below critical for the first mode, every mode decays about as
+/// e^(−0.8 ω₁ t), e^(−10) by the end, 0.8 l² s). Returns the tip deflection (the mean of the tip column) and
+/// Timoshenko's P L³/(3EI) + P L/(κGA), κ = 5/6.
+fn cantilever(n: usize, l: f64, extra: &str) -> (f64, f64) {
+    let (h, e, rho, p) = (0.2, 1e7, 1000.0, 1.0);
     let dx = h / n as f64;
     let i = h * h * h / 12.0;
     let omega1 = 1.875f64.powi(2) * (e * i / (rho * h)).sqrt() / (l * l);
+    let (ramp, end) = (0.2 * l * l, 0.8 * l * l);
     let text = format!(
         r#"
 [simulation]
 dimension = 2
-end_time = 0.8
-output_interval = 0.8
+end_time = {end}
+output_interval = {end}
 courant = 0.9
 
 [[material]]
@@ -203,6 +191,7 @@ spacing = {dx}
 shape = {{ type = "box", min = [{x0}, 0.0], max = [{l}, {h}] }}
 [body.solid]
 alpha = 0.0
+{extra}
 [[body.boundary]]
 region = {{ min = [-1.0, -1.0], max = [0.0, 1.0] }}
 fix = ["all"]
@@ -211,9 +200,9 @@ fix = ["all"]
 body = "beam"
 kind = "force"
 value = [0.0, {down}]
-region = {{ min = [{tip}, -1.0], max = [2.0, 1.0] }}
+region = {{ min = [{tip}, -1.0], max = [{far}, 1.0] }}
 ramp = "smooth"
-ramp_time = 0.2
+ramp_time = {ramp}
 
 [[damping]]
 body = "beam"
@@ -222,11 +211,12 @@ coefficient = {c}
         x0 = -3.0 * dx,
         down = -p,
         tip = l - dx,
+        far = l + 1.0,
         c = 1.6 * omega1,
     );
     let mut s = scene(&text);
-    while s.time() < 0.8 {
-        s.step_until(0.8).unwrap();
+    while s.time() < end {
+        s.step_until(end).unwrap();
     }
     let tip = column(&s, l - 0.5 * dx, 1e-9);
     let d = s.world.bodies[0].get::<SolidData>().unwrap();
@@ -241,7 +231,7 @@ fn a_cantilever_converges_to_timoshenko_beam_theory() {
     // strain: docs/theory/solid.md §4), converging at about second order
     let mut errors = Vec::new();
     for n in [4, 8, 16] {
-        let (w, exact) = cantilever(n);
+        let (w, exact) = cantilever(n, 1.0, "");
         let err = w / exact - 1.0;
         println!(
             "cantilever L/H = 5, {n} particles across: tip {w:.5e} m, Timoshenko {exact:.5e} m, error {:+.2} %",
@@ -320,4 +310,50 @@ fn one_and_two_threads_give_identical_results() {
     assert!(results[0].0 == results[1].0, "positions differ between 1 and 2 threads");
     let bits = |e: &Vec<Vec<f64>>| e.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&results[0].1), bits(&results[1].1), "energy series differ between 1 and 2 threads");
+}
+
+/// The study behind docs/validation/solid.md: the front speed at three spacings and two Courant factors, the
+/// axial frequency at three spacings, and the cantilever at four resolutions, two slendernesses and several
+/// smoothing ratios.
+#[test]
+#[ignore = "study: cargo test --release --test solid study -- --ignored --nocapture"]
+fn study() {
+    for dim in [2, 3] {
+        for courant in [0.9, 0.5] {
+            for dx in [0.02, 0.01, 0.005] {
+                let c = front_speed(dim, dx, courant);
+                println!("| front | {dim}-D | {courant} | {dx} | {c:.1} m/s | {:+.3} % |", (c / C - 1.0) * 100.0);
+            }
+        }
+    }
+    for dx in [0.02, 0.01, 0.005] {
+        let f = axial_frequency(dx, 0.0);
+        let shifted = C / (4.0 * (1.0 + 0.5 * dx));
+        println!(
+            "| frequency | Δx = {dx} | {f:.2} Hz | {:+.3} % vs c/4L | {:+.3} % vs c/4(L + Δx/2) |",
+            (f / (C / 4.0) - 1.0) * 100.0,
+            (f / shifted - 1.0) * 100.0
+        );
+    }
+    let f = axial_frequency(0.01, 0.1);
+    println!("| frequency, α = 0.1 | Δx = 0.01 | {f:.2} Hz | {:+.3} % vs c/4L |", (f / (C / 4.0) - 1.0) * 100.0);
+    for (l, ns) in [(1.0, &[4usize, 8, 16, 32][..]), (2.0, &[4, 8, 16][..])] {
+        for &n in ns {
+            let (w, exact) = cantilever(n, l, "");
+            println!(
+                "| cantilever | L/H = {} | {n} | {w:.5e} | {exact:.5e} | {:+.2} % |",
+                l / 0.2,
+                (w / exact - 1.0) * 100.0
+            );
+        }
+    }
+    for extra in ["smoothing_ratio = 0.7", "smoothing_ratio = 1.0", "stress_points = false"] {
+        for n in [4, 8, 16] {
+            let (w, exact) = cantilever(n, 1.0, extra);
+            println!(
+                "| cantilever, {extra} | L/H = 5 | {n} | {w:.5e} | {exact:.5e} | {:+.2} % |",
+                (w / exact - 1.0) * 100.0
+            );
+        }
+    }
 }
