@@ -357,3 +357,27 @@ fn study() {
         }
     }
 }
+
+#[test]
+fn a_solid_from_a_point_file_is_the_solid_of_its_points() {
+    // the particles of a 2-D box written to a file: the same body, the same motion, bit for bit
+    let dir = tempfile::tempdir().unwrap();
+    let extra = "[[body.initial]]\nregion = { min = [0.0, -1.0], max = [0.05, 1.0] }\nvelocity = [1.0, 0.3]";
+    let boxed = bar(2, 0.0, 0.2, 0.01, 4, 2e-5, extra);
+    let mut a = scene(&boxed);
+    let points: String = a.world.bodies[0].particles.position.iter().map(|p| format!("{} {}\n", p.x, p.y)).collect();
+    std::fs::write(dir.path().join("bar.xy"), format!("# x y\n{points}")).unwrap();
+    let filed = boxed.replace(
+        "shape = { type = \"box\", min = [0, 0.0], max = [0.2, 0.04] }",
+        "shape = { type = \"file\", path = \"bar.xy\" }",
+    );
+    assert_ne!(filed, boxed, "test setup: the shape line");
+    let mut b = fissure::scenario::load_str(&filed, &dir.path().join("bar.toml")).unwrap_or_else(|e| panic!("{e}"));
+    for s in [&mut a, &mut b] {
+        while s.time() < 2e-5 {
+            s.step_until(2e-5).unwrap();
+        }
+    }
+    assert!(a.world.bodies[0].particles.position == b.world.bodies[0].particles.position);
+    assert_eq!(a.energies().internal.to_bits(), b.energies().internal.to_bits());
+}

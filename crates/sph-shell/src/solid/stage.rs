@@ -587,4 +587,54 @@ mod tests {
             assert!(ratio > 0.7 && ratio < 1.3, "Δt c/Δx = {ratio}");
         }
     }
+
+    /// Saint Venant–Kirchhoff with one history column: the largest det F seen (committed once per step).
+    #[derive(Debug)]
+    struct Recording(SaintVenantKirchhoff);
+
+    impl SolidLaw for Recording {
+        fn name(&self) -> &'static str {
+            "recording"
+        }
+        fn history(&self) -> &[&'static str] {
+            &["max_jacobian"]
+        }
+        fn initial(&self, _column: usize) -> f64 {
+            1.0
+        }
+        fn evaluate(&self, f: &Mat3, committed: &[f64], trial: &mut [f64]) -> crate::solid::LawResponse {
+            trial[0] = committed[0].max(f.determinant());
+            self.0.evaluate(f, &[], &mut [])
+        }
+        fn wave_modulus(&self) -> f64 {
+            self.0.wave_modulus()
+        }
+        fn lame(&self) -> (f64, f64) {
+            self.0.lame()
+        }
+    }
+
+    #[test]
+    fn a_law_with_history_sees_its_committed_state_and_commits_once_per_step() {
+        let mut w = block(3, [4, 3, 3], 0.01);
+        let law = Arc::new(Recording(SaintVenantKirchhoff::new(&STEEL)));
+        let mut s = SolidStage::with_law(&w, 0, SolidParams::new(STEEL), law).unwrap();
+        assert!(s.committed.iter().all(|&h| h == 1.0), "initial values");
+        for x in w.bodies[0].particles.position.iter_mut() {
+            *x *= 1.01;
+        }
+        forces(&mut s, &mut w);
+        let stretched = 1.01f64.powi(3);
+        assert!(s.trial.iter().all(|&h| (h - stretched).abs() < 1e-12), "trial written");
+        assert!(s.committed.iter().all(|&h| h == 1.0), "not committed by an evaluation");
+        let ctx = StepCtx { time: 0.0, dt: 1e-7, step: 0 };
+        s.after_kick(&mut w, &ctx).unwrap();
+        // back at rest: the history keeps the largest stretch it committed
+        for x in w.bodies[0].particles.position.iter_mut() {
+            *x /= 1.01;
+        }
+        forces(&mut s, &mut w);
+        assert!(s.trial.iter().all(|&h| (h - stretched).abs() < 1e-12), "committed state read");
+        assert!(s.strain_energy.abs() < 1e-9, "no stress at rest: {}", s.strain_energy);
+    }
 }
