@@ -208,12 +208,17 @@ ramp = "linear"
 ramp_time = 0.05
 "#;
 
-fn shell_broken(from: &str, to: &str) -> (String, String) {
-    assert!(SHELL_GOOD.contains(from), "test setup: `{from}` not in the scenario");
-    let text = SHELL_GOOD.replacen(from, to, 1);
+/// `good` with `from` replaced by `to`, refused: the message and the first location's key.
+fn refused(good: &str, from: &str, to: &str) -> (String, String) {
+    assert!(good.contains(from), "test setup: `{from}` not in the scenario");
+    let text = good.replacen(from, to, 1);
     let err = fissure::scenario::load_str(&text, Path::new("bad.toml")).err().expect("accepted");
     let loc = err.locations()[0].clone().expect("error has a location");
     (err.to_string(), loc.key)
+}
+
+fn shell_broken(from: &str, to: &str) -> (String, String) {
+    refused(SHELL_GOOD, from, to)
 }
 
 #[test]
@@ -653,15 +658,15 @@ end_time = 1e-4
 output_interval = 1e-4
 
 [[material]]
-name = "steel"
-density = 7800.0
-young = 200e9
-poisson = 0.3
+name = "aluminium"
+density = 2700.0
+young = 70e9
+poisson = 0.33
 
 [[body]]
 name = "bar"
 kind = "solid"
-material = "steel"
+material = "aluminium"
 spacing = 0.01
 shape = { type = "box", min = [0.0, 0.0], max = [0.2, 0.04] }
 [body.solid]
@@ -677,13 +682,8 @@ value = [0.0, -1e3]
 region = { min = [0.19, -1.0], max = [1.0, 1.0] }
 "#;
 
-/// The solid scenario with `from` replaced by `to`, refused: the message and the first location's key.
 fn solid_broken(from: &str, to: &str) -> (String, String) {
-    assert!(SOLID_GOOD.contains(from), "test setup: `{from}` not in the scenario");
-    let text = SOLID_GOOD.replacen(from, to, 1);
-    let err = fissure::scenario::load_str(&text, Path::new("bad.toml")).err().expect("accepted");
-    let loc = err.locations()[0].clone().expect("error has a location");
-    (err.to_string(), loc.key)
+    refused(SOLID_GOOD, from, to)
 }
 
 #[test]
@@ -691,11 +691,11 @@ fn solid_materials_and_tables_are_checked() {
     common::scene(SOLID_GOOD);
     common::scene(&SOLID_GOOD.replace("[body.solid]\nalpha = 0.1\n", ""));
     for (from, to, key, words) in [
-        ("poisson = 0.3", "poisson = 0.5", "material[0].poisson", "poisson"),
-        ("poisson = 0.3", "poisson = -0.1", "material[0].poisson", "poisson"),
-        ("young = 200e9\n", "", "material[0].name", "material `steel` of a solid needs `young`"),
-        ("young = 200e9", "young = -1.0", "material[0].young", "positive"),
-        ("poisson = 0.3", "poisson = 0.3\nshear_factor = 0.8", "material[0].shear_factor", "applies to shells only"),
+        ("poisson = 0.33", "poisson = 0.5", "material[0].poisson", "poisson"),
+        ("poisson = 0.33", "poisson = -0.1", "material[0].poisson", "poisson"),
+        ("young = 70e9\n", "", "material[0].name", "material `aluminium` of a solid needs `young`"),
+        ("young = 70e9", "young = -1.0", "material[0].young", "positive"),
+        ("poisson = 0.33", "poisson = 0.33\nshear_factor = 0.8", "material[0].shear_factor", "applies to shells only"),
         ("alpha = 0.1", "alpha = -1.0", "body[0].solid.alpha", "alpha"),
         ("alpha = 0.1", "smoothing_ratio = 0.4", "body[0].solid.smoothing_ratio", "smoothing_ratio"),
         ("alpha = 0.1", "thickness = 0.1", "body[0].solid.thickness", "unknown field `thickness`"),
@@ -711,7 +711,7 @@ fn solid_materials_and_tables_are_checked() {
         assert!(msg.contains(words), "{to}: {msg}");
     }
     // a shell's plasticity on a solid's material: refused, not ignored
-    let (msg, k) = solid_broken("poisson = 0.3", "poisson = 0.3\n[material.plasticity]\nyield_stress = 4e8");
+    let (msg, k) = solid_broken("poisson = 0.33", "poisson = 0.33\n[material.plasticity]\nyield_stress = 4e8");
     assert_eq!(k, "material[0].plasticity", "{msg}");
     assert!(msg.contains("applies to shells only"), "{msg}");
 }

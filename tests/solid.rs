@@ -14,9 +14,19 @@ const E: f64 = 2e11;
 const RHO: f64 = 8000.0;
 const C: f64 = 5000.0;
 
-/// A bar along x from `x0` to `x1`, `across` particles of spacing `dx` across (2-D or 3-D), with `extra` TOML.
-fn bar(dim: usize, x0: f64, x1: f64, dx: f64, across: usize, end_time: f64, extra: &str) -> String {
-    let w = across as f64 * dx;
+/// A solid box from x = `x0` to `x1`, `w` wide (and deep in 3-D) at spacing `dx`, of density `rho` and Young's
+/// modulus `e` with ν = 0, no viscosity, courant 0.9, with `extra` TOML after its `[body.solid]` table.
+#[allow(clippy::too_many_arguments)]
+fn solid_box(
+    dim: usize,
+    rho: f64,
+    e: f64,
+    (x0, x1): (f64, f64),
+    w: f64,
+    dx: f64,
+    end_time: f64,
+    extra: &str,
+) -> String {
     let (min, max) = if dim == 2 {
         (format!("[{x0}, 0.0]"), format!("[{x1}, {w}]"))
     } else {
@@ -31,15 +41,15 @@ output_interval = {end_time}
 courant = 0.9
 
 [[material]]
-name = "steel"
-density = {RHO}
-young = {E}
+name = "m"
+density = {rho}
+young = {e}
 poisson = 0.0
 
 [[body]]
 name = "bar"
 kind = "solid"
-material = "steel"
+material = "m"
 spacing = {dx}
 shape = {{ type = "box", min = {min}, max = {max} }}
 [body.solid]
@@ -47,6 +57,11 @@ alpha = 0.0
 {extra}
 "#
     )
+}
+
+/// A steel-like bar (E, RHO) along x from `x0` to `x1`, `across` particles of spacing `dx` across.
+fn bar(dim: usize, x0: f64, x1: f64, dx: f64, across: usize, end_time: f64, extra: &str) -> String {
+    solid_box(dim, RHO, E, (x0, x1), across as f64 * dx, dx, end_time, extra)
 }
 
 /// The indices of the particles whose initial x is within `tol` of `x`.
@@ -169,35 +184,14 @@ fn cantilever(n: usize, l: f64, extra: &str) -> (f64, f64) {
     let i = h * h * h / 12.0;
     let omega1 = 1.875f64.powi(2) * (e * i / (rho * h)).sqrt() / (l * l);
     let (ramp, end) = (0.2 * l * l, 0.8 * l * l);
-    let text = format!(
-        r#"
-[simulation]
-dimension = 2
-end_time = {end}
-output_interval = {end}
-courant = 0.9
-
-[[material]]
-name = "m"
-density = {rho}
-young = {e}
-poisson = 0.0
-
-[[body]]
-name = "beam"
-kind = "solid"
-material = "m"
-spacing = {dx}
-shape = {{ type = "box", min = [{x0}, 0.0], max = [{l}, {h}] }}
-[body.solid]
-alpha = 0.0
-{extra}
+    let supports = format!(
+        r#"{extra}
 [[body.boundary]]
 region = {{ min = [-1.0, -1.0], max = [0.0, 1.0] }}
 fix = ["all"]
 
 [[load]]
-body = "beam"
+body = "bar"
 kind = "force"
 value = [0.0, {down}]
 region = {{ min = [{tip}, -1.0], max = [{far}, 1.0] }}
@@ -205,15 +199,15 @@ ramp = "smooth"
 ramp_time = {ramp}
 
 [[damping]]
-body = "beam"
+body = "bar"
 coefficient = {c}
 "#,
-        x0 = -3.0 * dx,
         down = -p,
         tip = l - dx,
         far = l + 1.0,
         c = 1.6 * omega1,
     );
+    let text = solid_box(2, rho, e, (-3.0 * dx, l), h, dx, end, &supports);
     let mut s = scene(&text);
     while s.time() < end {
         s.step_until(end).unwrap();
@@ -247,17 +241,8 @@ fn a_cantilever_converges_to_timoshenko_beam_theory() {
 fn undamped_free_vibration_conserves_energy() {
     // the cantilever at 8 across, no load, no damping, no viscosity, started with v_y = v₀ (x/L)²: many modes
     // ring for three periods of the first; the balance error stays within a small band and does not drift
-    let text = bar(
-        2,
-        -3.0 * 0.025,
-        1.0,
-        0.025,
-        8,
-        0.9,
-        "[[body.boundary]]\nregion = { min = [-1.0, -1.0], max = [0.0, 1.0] }\nfix = [\"all\"]",
-    )
-    .replace("density = 8000", "density = 1000")
-    .replace("young = 200000000000", "young = 10000000");
+    let clamp = "[[body.boundary]]\nregion = { min = [-1.0, -1.0], max = [0.0, 1.0] }\nfix = [\"all\"]";
+    let text = solid_box(2, 1000.0, 1e7, (-0.075, 1.0), 0.2, 0.025, 0.9, clamp);
     let mut s = scene(&text);
     let b = &mut s.world.bodies[0].particles;
     for (v, x) in b.velocity.iter_mut().zip(&b.position) {

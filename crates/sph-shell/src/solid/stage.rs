@@ -112,7 +112,14 @@ pub struct SolidStage {
 
 impl std::fmt::Debug for SolidStage {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("SolidStage").field("name", &self.name).field("stress_points", &self.weight.len()).finish()
+        let law = self.law.name();
+        write!(
+            f,
+            "SolidStage({}, {law}, {} stress points, {} entries)",
+            self.name,
+            self.weight.len(),
+            self.entries.len()
+        )
     }
 }
 
@@ -178,13 +185,9 @@ impl SolidStage {
         Ok(stage)
     }
 
-    /// Number of stress points.
-    pub fn stress_point_count(&self) -> usize {
-        self.weight.len()
-    }
-    /// Total support entries (gradient weights stored).
-    pub fn entry_count(&self) -> usize {
-        self.entries.len()
+    /// Number of stress points and of support entries (gradient weights stored).
+    pub fn size(&self) -> (usize, usize) {
+        (self.weight.len(), self.entries.len())
     }
     pub fn params(&self) -> &SolidParams {
         &self.params
