@@ -45,11 +45,10 @@ impl SolidParams {
     }
 }
 
-/// What one stress point gives at one evaluation.
+/// What one stress point gives at one evaluation besides its stress flux (kept apart, in
+/// [`SolidStage::stress`], so that the gather reads only what it needs).
 #[derive(Clone, Copy, Debug, Default)]
 struct Flux {
-    /// V_p (P_p + P_viscous), N·m.
-    stress: Mat3,
     /// V_p ψ_p, J.
     energy: f64,
     /// V_p S_v : Ė, the viscous power, W.
@@ -92,6 +91,8 @@ pub struct SolidStage {
     /// For each particle, the (stress point, entry) pairs that involve it, in a fixed order.
     adj_start: Vec<u32>,
     adj: Vec<(u32, u32)>,
+    /// V_p (P_p + P_viscous) at the last evaluation, N·m.
+    stress: Vec<Mat3>,
     flux: Vec<Flux>,
     /// The law's committed and trial history, `stride` values per stress point (at least 1).
     committed: Vec<f64>,
@@ -168,6 +169,7 @@ impl SolidStage {
             entries: sup.entries,
             adj_start,
             adj,
+            stress: vec![Mat3::zeros(); points],
             flux: vec![Flux::default(); points],
             trial: committed.clone(),
             committed,
@@ -297,8 +299,13 @@ impl SolidStage {
         let c = self.wave_speed();
         let (ell, alpha, beta) = (self.spacing, self.params.alpha, self.params.beta);
         let viscous = alpha > 0.0 || beta > 0.0;
-        self.flux.par_iter_mut().zip(self.trial.par_chunks_mut(stride)).enumerate().with_min_len(256).for_each(
-            |(p, (out, trial))| {
+        self.stress
+            .par_iter_mut()
+            .zip(self.flux.par_iter_mut())
+            .zip(self.trial.par_chunks_mut(stride))
+            .enumerate()
+            .with_min_len(256)
+            .for_each(|(p, ((flux_p, out), trial))| {
                 let es = &entries[start[p] as usize..start[p + 1] as usize];
                 let mut f = Mat3::identity();
                 let mut fdot = Mat3::zeros();
@@ -325,17 +332,9 @@ impl SolidStage {
                 let (von_mises, pressure) = cauchy_measures(&pk, &f);
                 let cc = f.transpose() * f;
                 let stretch2 = (0..3).map(|r| cc.row(r).abs().sum()).fold(0.0, f64::max);
-                *out = Flux {
-                    stress: pk * weight[p],
-                    energy: resp.energy * weight[p],
-                    power,
-                    von_mises,
-                    pressure,
-                    stretch2,
-                    tau,
-                };
-            },
-        );
+                *flux_p = pk * weight[p];
+                *out = Flux { energy: resp.energy * weight[p], power, von_mises, pressure, stretch2, tau };
+            });
     }
 
     /// Pass 2, parallel over particles: forces (into accelerations), displacement, von Mises stress and
@@ -343,7 +342,7 @@ impl SolidStage {
     fn gather(&self, particles: &mut ParticleSet, data: &mut SolidData) {
         let ParticleSet { position, acceleration, mass, .. } = particles;
         let SolidData { initial_position, displacement, von_mises, pressure } = data;
-        let (flux, k) = (&self.flux, self.per_particle);
+        let (stress, flux, k) = (&self.stress, &self.flux, self.per_particle);
         acceleration
             .par_iter_mut()
             .zip(displacement.par_iter_mut())
@@ -352,7 +351,7 @@ impl SolidStage {
             .enumerate()
             .with_min_len(256)
             .for_each(|(i, (((a, d), vm), pr))| {
-                *a -= self.pulled(i, |p| flux[p].stress) / mass[i];
+                *a -= self.pulled(i, |p| stress[p]) / mass[i];
                 *d = position[i] - initial_position[i];
                 let own = &flux[i * k..(i + 1) * k];
                 *vm = own.iter().map(|f| f.von_mises).sum::<f64>() / k as f64;
