@@ -6,6 +6,7 @@ mod common;
 
 use common::*;
 use fissure::scene::Scene;
+use sph_core::Vec3;
 use sph_shell::solid::SolidData;
 
 /// Young's modulus, density and bar speed √(E/ρ) of the bar cases (steel-like, ν = 0: no Poisson effect,
@@ -365,4 +366,46 @@ fn a_solid_from_a_point_file_is_the_solid_of_its_points() {
     }
     assert!(a.world.bodies[0].particles.position == b.world.bodies[0].particles.position);
     assert_eq!(a.energies().internal.to_bits(), b.energies().internal.to_bits());
+}
+
+#[test]
+fn a_spinning_block_turns_rigidly_without_strain_or_dissipation() {
+    // a free 2-D steel square spun at 100 rad/s about its centre, viscosity on (α = 0.1): the Green–Lagrange
+    // strain and its rate see no rotation, so after 3 rad only the centrifugal stretch (ρω²R²/E ≈ 2e-6) is
+    // strained and damped; a viscosity on sym(Ḟ) would have taken about 20 % of the kinetic energy. Angular
+    // momentum is kept to round-off
+    let text = bar(2, 0.0, 0.1, 0.01, 10, 0.03, "").replace("alpha = 0.0", "alpha = 0.1");
+    let mut s = scene(&text);
+    let (omega, centre) = (100.0, Vec3::new(0.05, 0.05, 0.0));
+    let p = &mut s.world.bodies[0].particles;
+    for (v, x) in p.velocity.iter_mut().zip(&p.position) {
+        let r = x - centre;
+        *v = Vec3::new(-omega * r.y, omega * r.x, 0.0);
+    }
+    let spin = |s: &Scene| {
+        let p = &s.world.bodies[0].particles;
+        (0..p.len()).map(|i| p.mass[i] * (p.position[i] - centre).cross(&p.velocity[i]).z).sum::<f64>()
+    };
+    s.init().unwrap();
+    let (l0, k0) = (spin(&s), s.energies().kinetic);
+    while s.time() < 0.03 {
+        s.step_until(0.03).unwrap();
+    }
+    let e = s.energies();
+    let angle = omega * 0.03;
+    let rot = nalgebra::Rotation3::from_axis_angle(&Vec3::z_axis(), angle);
+    let d = s.world.bodies[0].get::<SolidData>().unwrap();
+    let off = (0..d.initial_position.len())
+        .map(|i| (s.world.bodies[0].particles.position[i] - (centre + rot * (d.initial_position[i] - centre))).norm())
+        .fold(0.0, f64::max);
+    println!(
+        "spinning block, 3 rad: |ΔL|/L = {:.1e}, strain energy {:.1e} and dissipation {:.1e} of the kinetic energy, \
+         largest offset from the rigid rotation {off:.1e} m",
+        (spin(&s) / l0 - 1.0).abs(),
+        e.internal / k0,
+        e.dissipated / k0
+    );
+    assert!((spin(&s) / l0 - 1.0).abs() < 1e-10);
+    assert!(e.internal < 1e-5 * k0 && e.dissipated < 1e-5 * k0, "{e:?}");
+    assert!(off < 1e-3 * 0.01, "offset {off} m from the rigid rotation");
 }
