@@ -1,6 +1,7 @@
 //! Solid verification cases in the suite (coarse, fast versions of `docs/validation/solid.md`): the
 //! longitudinal wave speed and the first axial frequency of a bar, a cantilever against Timoshenko's beam at
-//! three resolutions, the undamped energy balance, and results independent of the thread count.
+//! three resolutions, the undamped energy balance, a spinning block (large rotation), a body from a point file,
+//! and results independent of the thread count.
 
 mod common;
 
