@@ -60,6 +60,8 @@ struct Flux {
     stretch2: f64,
     /// The viscous time constant τ, s.
     tau: f64,
+    /// det F.
+    jacobian: f64,
 }
 
 /// Below this factor on the stiffness of the fastest wave (2 % in the squared frequency), the step limit keeps
@@ -333,7 +335,8 @@ impl SolidStage {
                 let cc = f.transpose() * f;
                 let stretch2 = (0..3).map(|r| cc.row(r).abs().sum()).fold(0.0, f64::max);
                 *flux_p = pk * weight[p];
-                *out = Flux { energy: resp.energy * weight[p], power, von_mises, pressure, stretch2, tau };
+                let jacobian = f.determinant();
+                *out = Flux { energy: resp.energy * weight[p], power, von_mises, pressure, stretch2, tau, jacobian };
             });
     }
 
@@ -405,6 +408,24 @@ impl Stage for SolidStage {
     fn forces(&mut self, world: &mut World, ctx: &StepCtx) -> Result<(), SimError> {
         let body = &mut world.bodies[self.body];
         self.evaluate(body, ctx.dt);
+        // min is order independent; the first inverted point is looked for only when there is one
+        let lowest = self.flux.par_iter().map(|f| f.jacobian).reduce(|| f64::INFINITY, f64::min);
+        if !(lowest > 0.0) {
+            let p = self.flux.par_iter().position_first(|f| !(f.jacobian > 0.0)).unwrap_or(0);
+            let name = world.bodies[self.body].name.clone();
+            return Err(SimError::Stage {
+                stage: self.name.clone(),
+                time: ctx.time,
+                body: Some(name),
+                particle: Some(p / self.per_particle),
+                message: format!(
+                    "stress point {p} is inverted (det F = {:.3e}): the material is crushed or tangled beyond what \
+                     the {} law holds (a buckled or crushed region; a finer spacing, or a law for large compression)",
+                    self.flux[p].jacobian,
+                    self.law.name()
+                ),
+            });
+        }
         Ok(())
     }
     fn after_kick(&mut self, _world: &mut World, _ctx: &StepCtx) -> Result<(), SimError> {
@@ -638,5 +659,22 @@ mod tests {
         forces(&mut s, &mut w);
         assert!(s.trial.iter().all(|&h| (h - stretched).abs() < 1e-12), "committed state read");
         assert!(s.strain_energy.abs() < 1e-9, "no stress at rest: {}", s.strain_energy);
+    }
+
+    #[test]
+    fn an_inverted_stress_point_stops_the_run_with_its_particle() {
+        let mut w = block(2, [4, 4, 1], 0.01);
+        let mut s = stage(&w, true);
+        let ctx = StepCtx { time: 1e-3, dt: 1e-7, step: 0 };
+        assert!(s.forces(&mut w, &ctx).is_ok());
+        // particle 5 pushed through its neighbours: the cells around it turn inside out
+        w.bodies[0].particles.position[5].x += 0.03;
+        match s.forces(&mut w, &ctx) {
+            Err(SimError::Stage { message, particle: Some(i), .. }) => {
+                assert!(message.contains("inverted") && message.contains("saint_venant_kirchhoff"), "{message}");
+                assert!(i < 16, "particle {i}");
+            }
+            other => panic!("{other:?}"),
+        }
     }
 }
