@@ -97,7 +97,8 @@ impl<'s> Physics<'s> for Solid {
             return;
         }
         for (id, params, at) in std::mem::take(&mut self.bodies) {
-            match SolidStage::new(cx.world, id, params) {
+            let law = params.law();
+            match SolidStage::new(cx.world, id, params, law) {
                 Ok(s) => stages.push(Box::new(s)),
                 Err(e) => cx.c.err(format!("solid body `{}`: {e}", cx.world.bodies[id].name), at),
             }

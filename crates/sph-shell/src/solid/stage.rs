@@ -43,6 +43,11 @@ impl SolidParams {
     pub fn new(material: SolidMaterial) -> Self {
         Self { material, stress_points: true, smoothing_ratio: 0.8, alpha: 0.1, beta: 0.0 }
     }
+    /// The constitutive law of the material: Saint Venant–Kirchhoff (the place where a plastic material
+    /// will pick its law).
+    pub fn law(&self) -> Arc<dyn SolidLaw> {
+        Arc::new(SaintVenantKirchhoff::new(&self.material))
+    }
 }
 
 /// What one stress point gives at one evaluation besides its stress flux (kept apart, in
@@ -127,22 +132,11 @@ impl std::fmt::Debug for SolidStage {
 }
 
 impl SolidStage {
-    /// The stage of body `body` (a body with [`SolidData`]) with the Saint Venant–Kirchhoff law of
-    /// `params.material`: stress points, supports and the highest frequency at rest, on the reference
-    /// configuration.
-    pub fn new(world: &World, body: BodyId, params: SolidParams) -> Result<Self, SolidError> {
-        let law = Arc::new(SaintVenantKirchhoff::new(&params.material));
-        Self::with_law(world, body, params, law)
-    }
-
-    /// The same with another constitutive law (the material in `params` still sets the viscosity's wave
-    /// speed through the law's moduli and the density).
-    pub fn with_law(
-        world: &World,
-        body: BodyId,
-        params: SolidParams,
-        law: Arc<dyn SolidLaw>,
-    ) -> Result<Self, SolidError> {
+    /// The stage of body `body` (a body with [`SolidData`]) with constitutive law `law` (`params.law()`:
+    /// the one its material describes): stress points, supports and the highest frequency at rest, on the
+    /// reference configuration. The material in `params` also sets the viscosity's wave speed, through the
+    /// law's moduli and the density.
+    pub fn new(world: &World, body: BodyId, params: SolidParams, law: Arc<dyn SolidLaw>) -> Result<Self, SolidError> {
         let b = &world.bodies[body];
         let data =
             b.get::<SolidData>().ok_or_else(|| SolidError::Invalid(format!("body `{}` is not a solid", b.name)))?;
@@ -476,7 +470,7 @@ mod tests {
         let mut p = SolidParams::new(STEEL);
         p.stress_points = stress_points;
         p.alpha = 0.0;
-        SolidStage::new(w, 0, p).unwrap()
+        SolidStage::new(w, 0, p.clone(), p.law()).unwrap()
     }
 
     /// A smooth large deformation: a finite rotation of a stretched, sheared block.
@@ -641,7 +635,7 @@ mod tests {
     fn a_law_with_history_sees_its_committed_state_and_commits_once_per_step() {
         let mut w = block(3, [4, 3, 3], 0.01);
         let law = Arc::new(Recording(SaintVenantKirchhoff::new(&STEEL)));
-        let mut s = SolidStage::with_law(&w, 0, SolidParams::new(STEEL), law).unwrap();
+        let mut s = SolidStage::new(&w, 0, SolidParams::new(STEEL), law).unwrap();
         assert!(s.committed.iter().all(|&h| h == 1.0), "initial values");
         for x in w.bodies[0].particles.position.iter_mut() {
             *x *= 1.01;
