@@ -174,3 +174,53 @@ fn a_sphere_at_1000_m_s_perforates_stably() {
     assert!(o.ball_velocity.z < -900.0 && pen <= 1e-9 * 0.01, "{:?} {pen:e}", o.ball_velocity);
     assert!(err < 2e-3, "balance {err:e}");
 }
+
+/// A sphere at 20 m/s hits a free steel block (a total-Lagrangian solid, 0.1 m cube at 10 mm): momentum passes
+/// exactly, no ball of the block enters the sphere, and the balance closes.
+#[test]
+fn a_sphere_hits_a_free_solid_block() {
+    let text = r#"
+[simulation]
+end_time = 1e-3
+output_interval = 1e-3
+series_interval = 1e-5
+
+[[material]]
+name = "steel"
+density = 7800.0
+young = 200e9
+poisson = 0.3
+
+[[body]]
+name = "block"
+kind = "solid"
+material = "steel"
+spacing = 0.01
+shape = { type = "box", min = [-0.05, -0.05, -0.1], max = [0.05, 0.05, 0.0] }
+
+[[body]]
+name = "ball"
+kind = "rigid"
+mass = 0.5
+shape = { type = "sphere", radius = 0.01 }
+position = [0.0, 0.0, 0.0101]
+velocity = [0.0, 0.0, -20.0]
+
+[[contact]]
+name = "impact"
+bodies = ["block", "ball"]
+"#;
+    // the block's top particles sit at z = −5 mm with balls of 5 mm: the sphere starts 0.1 mm above them
+    let o = run(text, None);
+    let p0 = 0.5 * 20.0;
+    let err = (o.momentum - Vec3::new(0.0, 0.0, -p0)).norm() / p0;
+    let pen = o.col("contact:impact:max_penetration").into_iter().fold(0.0, f64::max);
+    let bal = o.energy.iter().map(|r| r[5].abs()).fold(0.0, f64::max) / (0.5 * 0.5 * 400.0);
+    eprintln!(
+        "solid block: |Δp|/p = {err:.2e}, penetration {pen:.2e} m, sphere {:.3} m/s, balance {bal:.2e}",
+        o.ball_velocity.z
+    );
+    assert!(err < 1e-12 && pen <= 1e-9 * 0.005, "{err:e} {pen:e}");
+    assert!(o.ball_velocity.z > -20.0 + 1.0, "the block slowed the sphere: {:?}", o.ball_velocity);
+    assert!(bal < 1e-2, "balance {bal:e}");
+}

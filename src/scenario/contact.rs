@@ -148,14 +148,14 @@ fn fluid_pair(cx: &mut StageCx, cs: &CouplingSpec) -> Option<(usize, usize)> {
         }
     };
     match kind(structure) {
-        BodyKind::Shell | BodyKind::Particles => Some((fluid, structure)),
+        BodyKind::Shell | BodyKind::Solid | BodyKind::Particles => Some((fluid, structure)),
         k => {
             let why = match k {
                 BodyKind::Wall => "walls bound the fluid through its own `walls` list",
                 BodyKind::Rigid => {
                     "a rigid body has no particles to carry balls (fluid–rigid coupling is not implemented yet)"
                 }
-                _ => "only shell and particle bodies carry coupling balls",
+                _ => "only shell, solid and particle bodies carry coupling balls",
             };
             cx.c.err(format!("`{}` is a {} body: {why}", at.get_ref(), k.name()), span(at));
             None
@@ -245,11 +245,11 @@ fn pair(cx: &mut StageCx, cs: &ContactSpec) -> Option<(usize, usize)> {
         }
     };
     match kind(body) {
-        BodyKind::Shell | BodyKind::Particles => Some((body, rigid)),
+        BodyKind::Shell | BodyKind::Solid | BodyKind::Particles => Some((body, rigid)),
         k => {
             let why = match k {
                 BodyKind::Fluid => "fluid–structure coupling is not contact",
-                _ => "only shell and particle bodies have contact balls",
+                _ => "only shell, solid and particle bodies have contact balls",
             };
             cx.c.err(format!("`{}` is a {} body: {why}", at.get_ref(), k.name()), span(at));
             None
