@@ -158,17 +158,62 @@ where
             println!("{}", scenario::schema_json());
             0
         }
-        Command::Info { result } => match crate::output::describe(&result) {
-            Ok(text) => {
-                println!("{text}");
-                0
-            }
-            Err(e) => {
-                eprintln!("error: {e}");
+        Command::Info { result } => info_isolated(&result),
+    }
+}
+
+fn info(path: &std::path::Path) -> i32 {
+    match crate::output::describe(path) {
+        Ok(text) => {
+            println!("{text}");
+            0
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            2
+        }
+    }
+}
+
+/// `fissure info` reads the file in a forked child: the HDF5 library can crash (SIGSEGV) on a file damaged
+/// by a run killed in the middle of a flush, and the parent then reports the file as damaged instead of
+/// crashing with it. (No thread has started when `info` runs, so the fork is safe.)
+#[cfg(unix)]
+fn info_isolated(path: &std::path::Path) -> i32 {
+    use std::io::Write;
+    let _ = std::io::stdout().flush();
+    // SAFETY: fork(2) in a single-threaded process; the child only reads the file, prints and _exits
+    match unsafe { libc::fork() } {
+        -1 => info(path),
+        0 => {
+            let code = info(path);
+            let _ = std::io::stdout().flush();
+            let _ = std::io::stderr().flush();
+            // SAFETY: leaves the child without running the parent's exit handlers twice
+            unsafe { libc::_exit(code) }
+        }
+        pid => {
+            let mut status = 0;
+            // SAFETY: waits for our own child
+            unsafe { libc::waitpid(pid, &mut status, 0) };
+            if libc::WIFEXITED(status) {
+                libc::WEXITSTATUS(status)
+            } else {
+                eprintln!(
+                    "error: cannot open HDF5 file {}: reading it crashed the HDF5 library (signal {}): the file is \
+                     damaged, most likely by a run killed while it flushed a frame",
+                    path.display(),
+                    libc::WTERMSIG(status)
+                );
                 2
             }
-        },
+        }
     }
+}
+
+#[cfg(not(unix))]
+fn info_isolated(path: &std::path::Path) -> i32 {
+    info(path)
 }
 
 fn scenario_error(e: scenario::ScenarioError) -> i32 {
