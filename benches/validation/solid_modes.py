@@ -8,6 +8,7 @@ point's weight) is decomposed. Singular values below 1e-8 of the largest, past t
 spurious zero-energy modes; the smallest nonzero one shows weakly held modes. numpy only:
 
     python3 benches/validation/solid_modes.py
+    python3 benches/validation/solid_modes.py --check   # the definitions only (the test suite)
 """
 import itertools
 
@@ -66,6 +67,12 @@ KINDS = ["particles (nodal)", "cell centres", "particles and cell centres", "2^d
          "2^d Gauss points (the choice)"]
 
 if __name__ == "__main__":
+    import sys
+
+    if "--check" in sys.argv[1:]:
+        assert len(KINDS) == 5 and callable(spectrum)
+        print(f"check: ok ({len(KINDS)} placements)")
+        sys.exit(0)
     print("| integration points | h/dx | 2-D spurious | 2-D smallest | 3-D spurious | 3-D smallest |")
     print("| --- | --- | --- | --- | --- | --- |")
     for ratio in [0.8, 1.0]:
