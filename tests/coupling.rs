@@ -134,3 +134,18 @@ fn an_energy_balance_that_does_not_close_is_reported() {
     let w: hdf5::types::VarLenUnicode = f.attr("warning").unwrap().read_scalar().unwrap();
     assert!(w.as_str().contains("δ-SPH"), "{w}");
 }
+
+/// The work across the interface from both sides: with Lagrange enforcement the work on the water plus the
+/// work on the plate is minus the coupling's dissipation (the plastic pair impacts), to rounding.
+#[test]
+fn the_work_on_both_sides_adds_up_to_the_coupling_s_dissipation() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = common::scene(&coarse("lagrange", true, 2e-4));
+    let summary = common::run(&mut s, dir.path(), "c", None);
+    let get = |n: &str| summary.monitors.iter().find(|(k, _)| k == n).unwrap_or_else(|| panic!("no {n}")).1;
+    let (ww, wp, d) =
+        (get("contact:impact:work_on:water"), get("contact:impact:work_on:plate"), get("contact:impact:dissipated"));
+    eprintln!("work on the water {ww:.4e} J, on the plate {wp:.4e} J, dissipated {d:.4e} J");
+    assert!(ww < 0.0 && wp > 0.0, "the water gives, the plate takes");
+    assert!((ww + wp + d).abs() < 1e-9 * ww.abs(), "{ww} + {wp} + {d}");
+}

@@ -86,6 +86,9 @@ def analyse(h5, name, dxf, dxs, enforcement, wall):
         centre_min_mm=float(centre[:, 1].min() * 1e3),
         max_penetration_m=float(mon[:, cols.index("contact:impact:max_penetration")].max()),
         balance_error_rel=float(np.abs(en[:, 5]).max() / e0), wall_s=wall,
+        work_on_water_J=float(mon[-1, cols.index("contact:impact:work_on:water")]),
+        work_on_plate_J=float(mon[-1, cols.index("contact:impact:work_on:plate")]),
+        coupling_dissipated_J=float(mon[-1, cols.index("contact:impact:dissipated")]),
         t=t.tolist(), centre_mm=(centre[:, 1] * 1e3).tolist(),
     )
 

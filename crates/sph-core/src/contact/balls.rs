@@ -51,6 +51,11 @@ pub struct BallContact {
     pairs: Vec<Pair>,
 
     ledger: Ledger,
+    /// The coupling's work on each body since t = 0 (J), as the balance books it, and (penalty) the power on
+    /// each at the last force evaluation.
+    work: [f64; 2],
+    power: [f64; 2],
+    power_now: [f64; 2],
 }
 
 fn ball_box(x: Vec3, half: f64) -> Aabb {
@@ -80,6 +85,9 @@ impl BallContact {
             workspace: BvhWorkspace::default(),
             pairs: Vec::new(),
             ledger: Ledger::default(),
+            work: [0.0; 2],
+            power: [0.0; 2],
+            power_now: [0.0; 2],
         }
     }
 
@@ -202,13 +210,15 @@ impl BallContact {
     /// by the same over Δt, and books the work they do as the balance sees it: ΔK − (Δt/2) m a·Δv per change
     /// (it telescopes, so a particle in several pairs is counted right). Returns Σ P n on body B (sign: on B).
     fn apply(&mut self, world: &mut World, pairs: &[Pair], imp: &[f64], dt: f64) -> Vec3 {
-        let mut work = 0.0;
+        let mut work = [0.0; 2];
         let mut on_b = Vec3::zeros();
         for (p, &pk) in pairs.iter().zip(imp) {
             if pk == 0.0 {
                 continue;
             }
-            for (body, idx, sign) in [(self.a, p.i as usize, 1.0), (self.b, p.j as usize, -1.0)] {
+            for (side, (body, idx, sign)) in
+                [(self.a, p.i as usize, 1.0), (self.b, p.j as usize, -1.0)].into_iter().enumerate()
+            {
                 let w = Self::inverse_mass(world, body, idx);
                 if w == 0.0 {
                     continue;
@@ -217,13 +227,15 @@ impl BallContact {
                 let dx = p.normal * (sign * pk * w);
                 let dv = dx / dt;
                 let (m, v, a) = (ps.mass[idx], ps.velocity[idx], ps.acceleration[idx]);
-                work += 0.5 * m * ((v + dv).norm_squared() - v.norm_squared()) - 0.5 * dt * m * a.dot(&dv);
+                work[side] += 0.5 * m * ((v + dv).norm_squared() - v.norm_squared()) - 0.5 * dt * m * a.dot(&dv);
                 ps.velocity[idx] += dv;
                 ps.position[idx] += dx;
             }
             on_b -= p.normal * pk;
         }
-        self.ledger.dissipated -= work;
+        self.ledger.dissipated -= work[0] + work[1];
+        self.work[0] += work[0];
+        self.work[1] += work[1];
         on_b
     }
 
@@ -267,6 +279,12 @@ impl BallContact {
             on_b -= f;
         }
         self.ledger.force = on_b;
+        // the power of the pair forces on each body, for the work each receives
+        let (pa, pb) = (&world.bodies[self.a].particles, &world.bodies[self.b].particles);
+        self.power_now = [
+            self.pairs.iter().zip(&forces).map(|(p, (f, _))| f.dot(&pa.velocity[p.i as usize])).sum(),
+            self.pairs.iter().zip(&forces).map(|(p, (f, _))| -f.dot(&pb.velocity[p.j as usize])).sum(),
+        ];
         forces.iter().map(|f| f.1).sum()
     }
 }
@@ -301,6 +319,7 @@ impl Stage for BallContact {
         self.refit(world);
         if let ContactMethod::Penalty { stiffness, damping } = self.method {
             self.ledger.power = self.penalty(world, stiffness, damping);
+            self.power = self.power_now;
         }
         Ok(())
     }
@@ -324,14 +343,24 @@ impl Stage for BallContact {
             let before = self.ledger.force;
             let power = self.penalty(world, stiffness, damping);
             self.ledger.penalty_step(before, power, ctx.dt);
+            for k in 0..2 {
+                self.work[k] += 0.5 * (self.power[k] + self.power_now[k]) * ctx.dt;
+            }
+            self.power = self.power_now;
         }
         Ok(())
     }
     fn energy(&self, _world: &World) -> EnergyShare {
         self.ledger.energy()
     }
-    fn monitors(&self, _world: &World) -> Vec<(String, f64)> {
-        self.ledger.monitors(&self.name)
+    /// The ledger's monitors, and the work on each body (`work_on:<body>`, J): the work across the interface
+    /// from both sides (their sum is minus the coupling's dissipation and stored energy).
+    fn monitors(&self, world: &World) -> Vec<(String, f64)> {
+        let mut m = self.ledger.monitors(&self.name);
+        for (k, b) in [self.a, self.b].into_iter().enumerate() {
+            m.push((format!("contact:{}:work_on:{}", self.name, world.bodies[b].name), self.work[k]));
+        }
+        m
     }
 }
 
