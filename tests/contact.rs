@@ -44,12 +44,7 @@ fn run(text: &str, threads: Option<usize>) -> Outcome {
     let mut s = common::scene(text);
     common::run(&mut s, dir.path(), "c", threads);
     let path = dir.path().join("c.h5");
-    let momentum = s
-        .world
-        .bodies
-        .iter()
-        .flat_map(|b| (0..b.particles.len()).map(move |i| b.particles.velocity[i] * b.particles.mass[i]))
-        .sum();
+    let momentum = s.world.momentum();
     Outcome {
         names: s.monitors().into_iter().map(|(n, _)| n).collect(),
         rows: common::read_series(&path, "monitors"),

@@ -66,12 +66,7 @@ fn run(text: &str, threads: Option<usize>) -> Outcome {
             x.z - near.z
         })
         .fold(f64::INFINITY, f64::min);
-    let momentum = s
-        .world
-        .bodies
-        .iter()
-        .flat_map(|b| (0..b.particles.len()).map(move |i| b.particles.velocity[i] * b.particles.mass[i]))
-        .sum();
+    let momentum = s.world.momentum();
     let e0 = 0.5 * 0.625 * 500.0f64.powi(2);
     Outcome {
         balance: energy.iter().map(|r| r[5].abs()).fold(0.0, f64::max) / e0,

@@ -107,7 +107,7 @@ pub(crate) fn step_limit(name: &str, rmin: f64, vrel: f64, method: ContactMethod
     let mut limit = (vrel > 0.0)
         .then(|| StepLimit { dt: rmin / vrel, reason: format!("contact {name}: relative motion of one ball radius") });
     if let ContactMethod::Penalty { stiffness, damping } = method {
-        let dt = 2.0 * (min_mass / stiffness).sqrt() * ((1.0 + damping * damping).sqrt() - damping);
+        let dt = crate::stage::central_difference_limit((stiffness / min_mass).sqrt(), damping);
         if limit.as_ref().is_none_or(|l| dt < l.dt) {
             limit = Some(StepLimit { dt, reason: format!("contact {name}: penalty spring") });
         }
@@ -115,12 +115,19 @@ pub(crate) fn step_limit(name: &str, rmin: f64, vrel: f64, method: ContactMethod
     limit
 }
 
-/// Velocities and kinetic energy before a Lagrange correction.
-struct Snapshot {
-    v: Vec<Vec3>,
-    vc: Vec3,
-    omega: Vec3,
-    kinetic: f64,
+/// Moves particle `i` of `p` by the correction `dx`, its velocity by `dx / dt` (an impulse applied before
+/// the drift), and returns the correction's work as the step's balance sees it: the kinetic energy it
+/// changes at mid-step, less the half-kick of the step's first forces on the velocity change,
+/// m aₙ·Δv Δt/2 (the kicks measure the kinetic energy at whole steps, and the first half-kick was taken with
+/// the velocity before the correction; a ball pushed by a constant force against the shape and stopped each
+/// step then does no work, as it must). Summed over every change, so a particle corrected several times is
+/// counted right (the kinetic energy telescopes).
+pub(crate) fn correct(p: &mut ParticleSet, i: usize, dx: Vec3, dt: f64) -> f64 {
+    let dv = dx / dt;
+    let (m, v, a) = (p.mass[i], p.velocity[i], p.acceleration[i]);
+    p.position[i] += dx;
+    p.velocity[i] += dv;
+    0.5 * m * ((v + dv).norm_squared() - v.norm_squared()) - 0.5 * dt * m * a.dot(&dv)
 }
 
 /// One ball touching the shape.
@@ -295,15 +302,16 @@ impl RigidContact {
         if touches.is_empty() {
             return;
         }
-        let before = self.snapshot(world);
+        let mut work = 0.0;
         let mut total = vec![0.0; world.bodies[self.body].particles.len()];
         let mut impulse_sum = Vec3::zeros();
         for _ in 0..OUTER_ITERATIONS {
             let r = RigidResponse::of(world, self.rigid);
             let p = &world.bodies[self.body].particles;
             let impulses = solve_gaps(&touches, &r, p, dt);
-            let s = self.apply(world, &touches, &impulses, dt);
+            let (s, w) = self.apply(world, &touches, &impulses, dt);
             impulse_sum += s;
+            work += w;
             for (t, &pi) in touches.iter().zip(&impulses) {
                 total[t.particle as usize] += pi;
             }
@@ -317,53 +325,55 @@ impl RigidContact {
             touches = merge(&touches, next);
         }
         if self.friction > 0.0 {
-            impulse_sum += self.stick(world, &touches, &total, dt);
+            let (s, w) = self.stick(world, &touches, &total, dt);
+            impulse_sum += s;
+            work += w;
         }
         self.ledger.force = -impulse_sum / (dt * dt);
         self.ledger.impulse += self.ledger.force * dt;
-        self.ledger.dissipated -= self.work_since(&before, world, dt);
+        self.ledger.dissipated -= work;
     }
 
     /// Moves the particles of `touches` and the rigid body by the position impulses `imp` (along the
-    /// touches' normals) and changes their velocities by the same over Δt. Returns Σ P n on the particles.
-    fn apply(&self, world: &mut World, touches: &[Touch], imp: &[f64], dt: f64) -> Vec3 {
+    /// touches' normals) and changes their velocities by the same over Δt. Returns Σ P n on the particles and
+    /// the work of the corrections ([`correct`]).
+    fn apply(&self, world: &mut World, touches: &[Touch], imp: &[f64], dt: f64) -> (Vec3, f64) {
         let r = RigidResponse::of(world, self.rigid);
-        let (mut s, mut t) = (Vec3::zeros(), Vec3::zeros());
+        let (mut s, mut t, mut work) = (Vec3::zeros(), Vec3::zeros(), 0.0);
         {
             let p = &mut world.bodies[self.body].particles;
             for (c, &pi) in touches.iter().zip(imp) {
                 let i = c.particle as usize;
-                let dx = c.normal * (pi / p.mass[i]);
-                p.position[i] += dx;
-                p.velocity[i] += dx / dt;
+                t += r.lever(p.position[i], p.velocity[i], dt).cross(&(c.normal * pi));
+                work += correct(p, i, c.normal * (pi / p.mass[i]), dt);
                 s += c.normal * pi;
-                t += r.lever(p.position[i] - dx, p.velocity[i] - dx / dt, dt).cross(&(c.normal * pi));
             }
         }
-        self.move_rigid(world, -s, -t, dt);
-        s
+        (s, work + self.move_rigid(world, -s, -t, dt))
     }
 
     /// The rigid body's share of a position impulse: linear `s` (kg m) and angular `t` (kg m² rad) about
-    /// its centre, applied to its position, orientation and momenta.
-    fn move_rigid(&self, world: &mut World, s: Vec3, t: Vec3, dt: f64) {
+    /// its centre, applied to its position, orientation and momenta. Returns its work as [`correct`] books
+    /// it, the rotation's with the torque's half-kick τₙ·Δω Δt/2.
+    fn move_rigid(&self, world: &mut World, s: Vec3, t: Vec3, dt: f64) -> f64 {
         let r = RigidResponse::of(world, self.rigid);
         let b = &mut world.bodies[self.rigid];
-        let dx = r.inv_mass.component_mul(&s);
-        b.particles.position[0] += dx;
-        b.particles.velocity[0] += dx / dt;
+        let mut work = correct(&mut b.particles, 0, r.inv_mass.component_mul(&s), dt);
         if r.inv_inertia != Mat3::zeros() {
             let d = b.get_mut::<RigidData>().expect("contact with a rigid body");
+            let (t0, w0) = (d.rotational_energy(), d.angular_velocity());
             d.angular_momentum += t / dt;
             d.turn(r.inv_inertia * t);
             d.sync();
+            work += d.rotational_energy() - t0 - 0.5 * dt * d.torque.dot(&(d.angular_velocity() - w0));
         }
+        work
     }
 
     /// Coulomb friction of the Lagrange contacts: each contact's tangential relative velocity removed, the
-    /// impulse capped at μ times its normal impulse. Returns the impulses on the particles.
-    fn stick(&self, world: &mut World, touches: &[Touch], normal: &[f64], dt: f64) -> Vec3 {
-        let mut sum = Vec3::zeros();
+    /// impulse capped at μ times its normal impulse. Returns the impulses on the particles and their work.
+    fn stick(&self, world: &mut World, touches: &[Touch], normal: &[f64], dt: f64) -> (Vec3, f64) {
+        let (mut sum, mut work) = (Vec3::zeros(), 0.0);
         for c in touches {
             let i = c.particle as usize;
             let cap = self.friction * normal[i];
@@ -387,51 +397,11 @@ impl RigidContact {
             let pt = (speed * dt / w).min(cap);
             let imp = -dir * pt;
             let p = &mut world.bodies[self.body].particles;
-            p.position[i] += imp / p.mass[i];
-            p.velocity[i] += imp / (p.mass[i] * dt);
-            self.move_rigid(world, -imp, -arm.cross(&imp), dt);
+            work += correct(p, i, imp / p.mass[i], dt);
+            work += self.move_rigid(world, -imp, -arm.cross(&imp), dt);
             sum += imp;
         }
-        sum
-    }
-
-    /// The velocities a correction can change: the candidate balls' and the rigid body's, with their
-    /// kinetic energy.
-    fn snapshot(&self, world: &World) -> Snapshot {
-        let p = &world.bodies[self.body].particles;
-        let b = &world.bodies[self.rigid];
-        let d = b.get::<RigidData>().expect("contact with a rigid body");
-        let v: Vec<Vec3> = self.candidates.iter().map(|&i| p.velocity[i as usize]).collect();
-        let balls: f64 =
-            self.candidates.iter().zip(&v).map(|(&i, v)| 0.5 * p.mass[i as usize] * v.norm_squared()).sum();
-        let (vc, omega) = (b.particles.velocity[0], d.angular_velocity());
-        Snapshot {
-            v,
-            vc,
-            omega,
-            kinetic: balls + 0.5 * b.particles.mass[0] * vc.norm_squared() + d.rotational_energy(),
-        }
-    }
-
-    /// The work of the velocity corrections since `before`, as the step's energy balance sees it: the
-    /// kinetic energy they change at mid-step, less the half-kick of the step's first forces on the velocity
-    /// change, Σ m aₙ·Δv Δt/2 (+ τₙ·Δω Δt/2): the kicks measure the kinetic energy at whole steps, and the
-    /// first half-kick was taken with the velocities before the correction. A resting contact (a ball pushed
-    /// by a constant force against the shape, stopped each step) then does no work, as it must.
-    fn work_since(&self, before: &Snapshot, world: &World, dt: f64) -> f64 {
-        let after = self.snapshot(world);
-        let p = &world.bodies[self.body].particles;
-        let b = &world.bodies[self.rigid];
-        let d = b.get::<RigidData>().expect("contact with a rigid body");
-        let kicks: f64 = self
-            .candidates
-            .iter()
-            .zip(before.v.iter().zip(&after.v))
-            .map(|(&i, (v0, v1))| p.mass[i as usize] * p.acceleration[i as usize].dot(&(v1 - v0)))
-            .sum::<f64>()
-            + b.particles.mass[0] * b.particles.acceleration[0].dot(&(after.vc - before.vc))
-            + d.torque.dot(&(after.omega - before.omega));
-        after.kinetic - before.kinetic - 0.5 * dt * kicks
+        (sum, work)
     }
 
     /// Penalty forces at the current state; returns their power on the relative motion (W).
@@ -636,13 +606,6 @@ mod tests {
         (w, Schedule::new(stages, TimeStepPolicy::Fixed { dt: 1.0 }).unwrap())
     }
 
-    fn momentum(w: &World) -> Vec3 {
-        w.bodies
-            .iter()
-            .map(|b| (0..b.particles.len()).map(|i| b.particles.velocity[i] * b.particles.mass[i]).sum::<Vec3>())
-            .sum()
-    }
-
     fn total_energy(w: &World, s: &Schedule) -> f64 {
         let e = s.energies(w);
         e.kinetic + e.internal + e.dissipated
@@ -662,13 +625,13 @@ mod tests {
             ContactMethod::Lagrange,
         );
         s.init(&mut w).unwrap();
-        let p0 = momentum(&w);
+        let p0 = w.momentum();
         let mut max_pen: f64 = 0.0;
         for _ in 0..400 {
             s.step(&mut w, 1e-5).unwrap();
             let gap = (w.bodies[1].particles.position[0] - w.bodies[0].particles.position[0]).norm() - 0.015;
             max_pen = max_pen.max(-gap);
-            assert!((momentum(&w) - p0).norm() <= 1e-13 * p0.norm());
+            assert!((w.momentum() - p0).norm() <= 1e-13 * p0.norm());
         }
         let (vb, vs) = (w.bodies[0].particles.velocity[0], w.bodies[1].particles.velocity[0]);
         assert!((vb.z + 8.0).abs() < 1e-10 && (vs.z + 8.0).abs() < 1e-10, "{vb:?} {vs:?}");
@@ -687,14 +650,14 @@ mod tests {
         let (mut w, mut s) =
             scene(&[Vec3::zeros()], 0.5, sphere, 2.0, Vec3::new(0.0, 0.0, 0.0151), Vec3::new(0.0, 0.0, -10.0), method);
         s.init(&mut w).unwrap();
-        let p0 = momentum(&w);
+        let p0 = w.momentum();
         let mut max_pen: f64 = 0.0;
         let dt = 0.02 * (0.4f64 / k).sqrt();
         for _ in 0..2000 {
             s.step(&mut w, dt).unwrap();
             let gap = (w.bodies[1].particles.position[0] - w.bodies[0].particles.position[0]).norm() - 0.015;
             max_pen = max_pen.max(-gap);
-            assert!((momentum(&w) - p0).norm() <= 1e-12 * p0.norm());
+            assert!((w.momentum() - p0).norm() <= 1e-12 * p0.norm());
             assert!((total_energy(&w, &s) - 100.0).abs() < 1e-3 * 100.0);
         }
         let (vb, vs) = (w.bodies[0].particles.velocity[0].z, w.bodies[1].particles.velocity[0].z);

@@ -66,6 +66,12 @@ pub struct StepLimit {
     pub reason: String,
 }
 
+/// The central-difference stability limit of an oscillator of angular frequency `omega` and damping ratio
+/// `zeta`: Δt ≤ (2/ω)(√(1 + ζ²) − ζ).
+pub fn central_difference_limit(omega: f64, zeta: f64) -> f64 {
+    2.0 / omega * ((1.0 + zeta * zeta).sqrt() - zeta)
+}
+
 /// A stage's share of the energy balance, cumulative since t = 0.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct EnergyShare {

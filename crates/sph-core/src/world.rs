@@ -314,6 +314,10 @@ impl World {
     pub fn kinetic_energy(&self) -> f64 {
         self.bodies.iter().map(|b| b.particles.kinetic_energy()).sum()
     }
+    /// Σ m v over every body's particles (a rigid body's is its centre of mass's), in body order.
+    pub fn momentum(&self) -> crate::Vec3 {
+        self.bodies.iter().map(|b| b.particles.momentum()).sum()
+    }
 }
 
 #[cfg(test)]

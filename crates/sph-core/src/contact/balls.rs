@@ -19,7 +19,7 @@
 //! **Penalty**: F = k (−g) n − c v_n n (never pulling), c = 2ζ √(k μ) with μ the pair's reduced mass;
 //! stored ½ k g², dissipation as for the rigid contact.
 
-use super::{step_limit, ContactMethod, Ledger, GAP_TOLERANCE, OUTER_ITERATIONS, PGS_ITERATIONS};
+use super::{correct, step_limit, ContactMethod, Ledger, GAP_TOLERANCE, OUTER_ITERATIONS, PGS_ITERATIONS};
 use crate::stage::{Access, EnergyShare, Phase, SimError, Stage, StepCtx, StepLimit};
 use crate::world::{BodyId, World};
 use crate::Vec3;
@@ -207,8 +207,8 @@ impl BallContact {
     }
 
     /// Applies the position impulses `imp` of `pairs` (±P n on i and j, in pair order), changes the velocities
-    /// by the same over Δt, and books the work they do as the balance sees it: ΔK − (Δt/2) m a·Δv per change
-    /// (it telescopes, so a particle in several pairs is counted right). Returns Σ P n on body B (sign: on B).
+    /// by the same over Δt, and books the work they do ([`super::correct`]) on each body. Returns Σ P n on
+    /// body B (sign: on B).
     fn apply(&mut self, world: &mut World, pairs: &[Pair], imp: &[f64], dt: f64) -> Vec3 {
         let mut work = [0.0; 2];
         let mut on_b = Vec3::zeros();
@@ -223,13 +223,7 @@ impl BallContact {
                 if w == 0.0 {
                     continue;
                 }
-                let ps = &mut world.bodies[body].particles;
-                let dx = p.normal * (sign * pk * w);
-                let dv = dx / dt;
-                let (m, v, a) = (ps.mass[idx], ps.velocity[idx], ps.acceleration[idx]);
-                work[side] += 0.5 * m * ((v + dv).norm_squared() - v.norm_squared()) - 0.5 * dt * m * a.dot(&dv);
-                ps.velocity[idx] += dv;
-                ps.position[idx] += dx;
+                work[side] += correct(&mut world.bodies[body].particles, idx, p.normal * (sign * pk * w), dt);
             }
             on_b -= p.normal * pk;
         }
@@ -388,13 +382,6 @@ mod tests {
         (w, Schedule::new(vec![Box::new(c)], TimeStepPolicy::Fixed { dt: 1.0 }).unwrap())
     }
 
-    fn momentum(w: &World) -> Vec3 {
-        w.bodies
-            .iter()
-            .flat_map(|b| (0..b.particles.len()).map(move |i| b.particles.velocity[i] * b.particles.mass[i]))
-            .sum()
-    }
-
     #[test]
     fn a_head_on_pair_is_a_perfectly_plastic_impact() {
         let (mut w, mut s) = scene(1, 4.0, 0.1, false, ContactMethod::Lagrange);
@@ -403,7 +390,7 @@ mod tests {
             s.step(&mut w, 1e-6).unwrap();
             let d = (w.bodies[0].particles.position[0] - w.bodies[1].particles.position[1]).norm();
             assert!(d >= 0.002 * (1.0 - 1e-9), "overlap: {d}");
-            assert!((momentum(&w) - Vec3::new(0.0, 0.0, -0.4)).norm() < 1e-15);
+            assert!((w.momentum() - Vec3::new(0.0, 0.0, -0.4)).norm() < 1e-15);
         }
         let (va, vb) = (w.bodies[0].particles.velocity[0].z, w.bodies[1].particles.velocity[1].z);
         assert!((va + 2.0).abs() < 1e-12 && (vb + 2.0).abs() < 1e-12, "{va} {vb}");

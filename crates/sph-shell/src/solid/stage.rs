@@ -394,7 +394,7 @@ impl Stage for SolidStage {
         let s = if self.stretch > STRETCH_THRESHOLD { self.stretch } else { 1.0 };
         let omega = self.omega * s.sqrt();
         let zeta = 0.5 * self.tau * omega;
-        let dt = 2.0 / omega * ((1.0 + zeta * zeta).sqrt() - zeta);
+        let dt = sph_core::stage::central_difference_limit(omega, zeta);
         let (name, c) = (&world.bodies[self.body].name, self.wave_speed());
         let ratio = dt * c / self.spacing;
         Some(StepLimit { dt, reason: format!("solid acoustic (c = {c:.4e} m/s, Δt c/Δx = {ratio:.3}), body {name}") })
